@@ -1,0 +1,257 @@
+"""One warehouse step and the initial-state distribution, as functions of tensors.
+
+A step follows the reference's order: requested moves and turns, load-aware cancellation,
+collision resolution (:mod:`~warehouse_marl.envs.movement`), pick-ups and drops, deliveries goal
+by goal (each replacing its request with a uniform draw from the unrequested shelves), then the
+step and inactivity counters. It is split in three phases so that the two pure ones can be
+compiled while the grid caches are updated in place in between (in-place scatters into graph
+inputs are slower under ``torch.compile`` than in eager mode):
+
+* :func:`plan_moves` (pure): who moves, turns, picks up and drops;
+* :func:`apply_moves` (in place): move agents and carried shelves in the grid caches;
+* :func:`settle` (pure): deliveries, request replacement, rewards, counters and limits.
+
+Randomness enters only as the ``replacement_draw`` argument of :func:`settle`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+
+from warehouse_marl.envs.geometry import Geometry
+from warehouse_marl.envs.movement import resolve_moves
+from warehouse_marl.envs.types import Action, RewardType, StepInfo, WarehouseState
+
+
+@dataclass(frozen=True)
+class Rules:
+    """The scalar parameters that the dynamics need."""
+
+    n_agents: int
+    n_shelves: int
+    request_queue_size: int
+    msg_bits: int
+    reward_type: RewardType
+    max_steps: int | None
+    max_inactivity_steps: int | None
+
+
+class MovePlan(NamedTuple):
+    """What :func:`plan_moves` decided (all ``[B, n]`` unless noted)."""
+
+    new_cell: torch.Tensor
+    new_heading: torch.Tensor
+    new_carried: torch.Tensor
+    has_delivered: torch.Tensor
+    message: torch.Tensor
+    moved_shelf: torch.Tensor  # bool: carrying and moving, so the shelf changes cell too
+    drop_reward: torch.Tensor  # float32: TWO_STAGE's second half, paid on drop
+    blocked_moves: torch.Tensor  # [B]
+    idle_agents: torch.Tensor  # [B]
+    chain_ties: torch.Tensor  # [B]
+
+
+def plan_moves(geometry: Geometry, rules: Rules, state: WarehouseState, actions: torch.Tensor) -> MovePlan:
+    """Resolve one step's moves, turns and loads without touching the state.
+
+    Args:
+        actions: ``[B, n]`` int64 :class:`Action` values, or ``[B, n, 1 + msg_bits]`` when agents
+            also send message bits (the action first, then the bits).
+    """
+    n_shelves = rules.n_shelves
+    if rules.msg_bits > 0:
+        message = actions[..., 1:].to(torch.float32)
+        actions = actions[..., 0]
+    else:
+        message = state.message
+    cell, heading, carried = state.agent_cell, state.agent_dir, state.carried_shelf
+    agent_grid, shelf_grid = state.agent_grid, state.shelf_grid
+    carrying = carried < n_shelves
+
+    # Requested moves; a move off the map leaves the agent standing.
+    forward = actions == Action.FORWARD
+    ahead = cell + geometry.move_delta[heading]
+    ahead_in_map = geometry.in_map[ahead]
+    target = torch.where(forward & ahead_in_map, ahead, cell)
+    # A loaded agent cannot enter a cell holding a shelf, unless a loaded agent stands there
+    # (which it may follow if that agent leaves).
+    occupant = agent_grid.gather(1, target).long()
+    occupant_carrying = torch.cat([carrying, carrying.new_zeros(carrying.shape[0], 1)], 1).gather(1, occupant)
+    into_shelf = shelf_grid.gather(1, target) < n_shelves
+    cancelled = carrying & (target != cell) & into_shelf & ~occupant_carrying
+    target = torch.where(cancelled, cell, target)
+
+    resolution = resolve_moves(cell, target, agent_grid, geometry.move_delta)
+    moves = resolution.moves
+    new_cell = torch.where(moves, target, cell)
+    new_heading = geometry.turn[actions, heading]
+
+    # Pick up (the shelf under an empty-handed agent) and drop (only off the highways).
+    toggle = actions == Action.TOGGLE_LOAD
+    shelf_here = shelf_grid.gather(1, cell).long()
+    picks = toggle & ~carrying & (shelf_here < n_shelves)
+    drops = toggle & carrying & ~geometry.highway[cell]
+    drop_reward = torch.zeros(cell.shape, dtype=torch.float32, device=cell.device)
+    if rules.reward_type == RewardType.TWO_STAGE:
+        drop_reward = drop_reward + 0.5 * (drops & state.has_delivered)
+    new_carried = torch.where(picks, shelf_here, torch.where(drops, n_shelves, carried))
+    idle = (new_cell == cell) & (new_heading == heading) & (new_carried == carried)
+    return MovePlan(
+        new_cell=new_cell,
+        new_heading=new_heading,
+        new_carried=new_carried,
+        has_delivered=state.has_delivered & ~drops,
+        message=message,
+        moved_shelf=carrying & moves,
+        drop_reward=drop_reward,
+        blocked_moves=(forward & ahead_in_map & ~moves).sum(1),
+        idle_agents=idle.sum(1),
+        chain_ties=resolution.chain_ties.sum(1),
+    )
+
+
+def apply_moves(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePlan) -> WarehouseState:
+    """Write the planned moves into the grid caches (in place) and return the moved state."""
+    n, n_shelves, trash = rules.n_agents, rules.n_shelves, geometry.trash
+    cell, agent_grid, shelf_grid = state.agent_cell, state.agent_grid, state.shelf_grid
+    # Clear every old cell first, then write the new ones, so chains of movers stay consistent.
+    # Agents that keep their shelf in place write to the trash slot.
+    shelf_grid.scatter_(1, torch.where(plan.moved_shelf, cell, trash), n_shelves)
+    shelf_grid.scatter_(1, torch.where(plan.moved_shelf, plan.new_cell, trash), state.carried_shelf.to(shelf_grid.dtype))
+    shelf_grid[:, trash] = n_shelves
+    agent_grid.scatter_(1, cell, n)
+    agent_grid.scatter_(1, plan.new_cell, torch.arange(n, dtype=agent_grid.dtype, device=cell.device).expand_as(cell))
+    return state._replace(agent_cell=plan.new_cell, agent_dir=plan.new_heading, carried_shelf=plan.new_carried,
+                          has_delivered=plan.has_delivered, message=plan.message)
+
+
+def settle(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePlan,
+           replacement_draw: torch.Tensor) -> tuple[WarehouseState, StepInfo]:
+    """Deliveries, rewards and counters after :func:`apply_moves`.
+
+    Args:
+        replacement_draw: ``[B, G]`` uniform floats in ``[0, 1)``; the ``k``-th delivery of the
+            step (goals in order) uses column ``k`` to choose the shelf that replaces it, as the
+            reference consumes one draw per delivery.
+    """
+    n, n_shelves = rules.n_agents, rules.n_shelves
+    agent_grid, shelf_grid = state.agent_grid, state.shelf_grid
+    reward, has_delivered = plan.drop_reward, state.has_delivered
+    # Deliveries, goal by goal: a later goal sees the queue as replaced by earlier ones. Work on
+    # the [B, R] queue only (R is small) and rebuild the [B, S + 1] mask once at the end.
+    queue, requested = state.request_queue, state.requested
+    batch = queue.shape[0]
+    deliveries = torch.zeros(batch, dtype=torch.int64, device=queue.device)
+    goals = geometry.goal_cell_list if rules.request_queue_size > 0 else ()
+    agent_index = torch.arange(n, device=queue.device)
+    for goal_cell in goals:
+        shelf = shelf_grid[:, goal_cell].long()
+        slot = queue == shelf[:, None]
+        delivered = slot.any(1)
+        uniform = replacement_draw.gather(1, deliveries[:, None])[:, 0]
+        replacement = _draw_unrequested(queue, uniform, n_shelves - rules.request_queue_size)
+        queue = torch.where(slot, replacement[:, None], queue)
+        deliveries = deliveries + delivered
+        at_goal = (agent_index == agent_grid[:, goal_cell, None]) & delivered[:, None]
+        if rules.reward_type == RewardType.GLOBAL:
+            reward = reward + delivered[:, None].float()
+        elif rules.reward_type == RewardType.INDIVIDUAL:
+            reward = reward + at_goal.float()
+        else:
+            reward = reward + 0.5 * at_goal.float()
+            has_delivered = has_delivered | at_goal
+    if goals:
+        requested = torch.zeros_like(requested).scatter_(1, queue, True)
+
+    step_count = state.step_count + 1
+    inactive_steps = torch.where(deliveries > 0, 0, state.inactive_steps + 1)
+    truncated = torch.zeros_like(deliveries, dtype=torch.bool)
+    if rules.max_steps:
+        truncated = truncated | (step_count >= rules.max_steps)
+    if rules.max_inactivity_steps:
+        truncated = truncated | (inactive_steps >= rules.max_inactivity_steps)
+    new_state = state._replace(request_queue=queue, requested=requested, has_delivered=has_delivered,
+                               step_count=step_count, inactive_steps=inactive_steps)
+    info = StepInfo(reward=reward, deliveries=deliveries, blocked_moves=plan.blocked_moves,
+                    idle_agents=plan.idle_agents, chain_ties=plan.chain_ties, truncated=truncated)
+    return new_state, info
+
+
+def step(geometry: Geometry, rules: Rules, state: WarehouseState, actions: torch.Tensor,
+         replacement_draw: torch.Tensor) -> tuple[WarehouseState, StepInfo]:
+    """Advance every environment by one step (the three phases in order, eagerly).
+
+    The grid caches of ``state`` are updated in place; all other fields are new tensors.
+    """
+    plan = plan_moves(geometry, rules, state, actions)
+    state = apply_moves(geometry, rules, state, plan)
+    return settle(geometry, rules, state, plan, replacement_draw)
+
+
+def _draw_unrequested(queue: torch.Tensor, uniform: torch.Tensor, n_candidates: int) -> torch.Tensor:
+    """The ``floor(u * n_candidates)``-th shelf (in index order) that is not in ``queue``, ``[B]``.
+
+    Walking the requested shelves in ascending order and stepping over each one at or below the
+    running answer costs ``O(R)`` instead of a scan over all ``S`` shelves.
+    """
+    answer = (uniform * n_candidates).long().clamp(max=n_candidates - 1)
+    for requested_shelf in queue.sort(1).values.unbind(1):
+        answer = answer + (requested_shelf <= answer).long()
+    return answer
+
+
+def grid_dtype(count: int) -> torch.dtype:
+    """The smallest integer dtype that holds indices ``0..count`` (grids are read far more than
+    written, so their size is memory traffic on every step)."""
+    return torch.int16 if count < 2**15 - 1 else torch.int32
+
+
+def build_grids(geometry: Geometry, agent_cell: torch.Tensor, shelf_cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Fresh ``agent_grid`` / ``shelf_grid`` caches ``[B, cells + 1]`` for the given positions."""
+    batch, n = agent_cell.shape
+    n_shelves = shelf_cell.shape[1]
+    device = agent_cell.device
+    agent_dtype, shelf_dtype = grid_dtype(n), grid_dtype(n_shelves)
+    agent_grid = torch.full((batch, geometry.n_cells + 1), n, dtype=agent_dtype, device=device)
+    agent_grid.scatter_(1, agent_cell, torch.arange(n, dtype=agent_dtype, device=device).expand(batch, n))
+    shelf_grid = torch.full((batch, geometry.n_cells + 1), n_shelves, dtype=shelf_dtype, device=device)
+    shelf_grid.scatter_(1, shelf_cell, torch.arange(n_shelves, dtype=shelf_dtype, device=device).expand(batch, n_shelves))
+    return agent_grid, shelf_grid
+
+
+def initial_state(geometry: Geometry, rules: Rules, batch: int, generator: torch.Generator | None) -> WarehouseState:
+    """Sample ``batch`` initial states as the reference's ``reset`` does.
+
+    Agents take distinct cells drawn uniformly over the whole map (under shelves and on goals
+    too), headings are uniform, and the request queue is a uniform draw without replacement.
+    """
+    device = geometry.device
+    n, n_shelves, queue_size = rules.n_agents, rules.n_shelves, rules.request_queue_size
+    n_map = geometry.map_cells.shape[0]
+    placement = torch.rand(batch, n_map, generator=generator, device=device).topk(n, dim=1).indices
+    agent_cell = geometry.map_cells[placement]
+    agent_dir = torch.randint(0, 4, (batch, n), generator=generator, device=device)
+    if queue_size > 0:
+        queue = torch.rand(batch, n_shelves, generator=generator, device=device).topk(queue_size, dim=1).indices
+    else:
+        queue = torch.zeros(batch, 0, dtype=torch.int64, device=device)
+    requested = torch.zeros(batch, n_shelves + 1, dtype=torch.bool, device=device)
+    requested.scatter_(1, queue, True)
+    agent_grid, shelf_grid = build_grids(geometry, agent_cell, geometry.shelf_home.expand(batch, n_shelves))
+    zeros = torch.zeros(batch, dtype=torch.int64, device=device)
+    return WarehouseState(
+        agent_cell=agent_cell,
+        agent_dir=agent_dir,
+        carried_shelf=torch.full((batch, n), n_shelves, dtype=torch.int64, device=device),
+        request_queue=queue,
+        requested=requested,
+        has_delivered=torch.zeros(batch, n, dtype=torch.bool, device=device),
+        message=torch.zeros(batch, n, rules.msg_bits, dtype=torch.float32, device=device),
+        step_count=zeros,
+        inactive_steps=zeros.clone(),
+        agent_grid=agent_grid,
+        shelf_grid=shelf_grid,
+    )

@@ -1,0 +1,264 @@
+"""A PettingZoo :class:`~pettingzoo.ParallelEnv` over one warehouse of :class:`RwareEnv`.
+
+Agents are ``"agent_0" ... "agent_{n-1}"``, all alive from reset to the end of the episode,
+which is always a *truncation* (time or inactivity limit: RWARE has no terminal states).
+Observations are numpy copies of the TorchRL env's ``("agents", "observation")`` for agent
+``i``, so they match it exactly:
+
+=============  ==============================================================================
+FLATTENED      ``Box(-inf, inf, (D,), float32)``
+IMAGE          ``Box(0, high, (C, k, k), float32)`` (high 4 on an AGENT_DIRECTION layer, else 1)
+IMAGE_DICT     ``Dict(image=Box(C, k, k), features=Box((6,)))``, both float32
+DICT           nested ``Dict`` as the env's spec: int64 categorical leaves are ``Discrete`` /
+               ``MultiDiscrete``; ``self.location`` is an int64 ``Box`` of (x, y) (float32 in
+               [0, 1] with ``normalised_coordinates``)
+=============  ==============================================================================
+
+Actions are ``Discrete(5)`` (NOOP, FORWARD, LEFT, RIGHT, TOGGLE_LOAD), or
+``MultiDiscrete([5, 2, ..., 2])`` with ``msg_bits`` message bits. With ``action_mask=True``
+each agent's info holds ``"action_mask"``: ``[5]`` int8, usable as ``space.sample(mask=...)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, TensorSpec, Unbounded
+
+from warehouse_marl.envs.rware_env import RwareEnv
+from warehouse_marl.envs.types import N_ACTIONS, Action, ObservationType
+
+RENDER_MODES = ("rgb_array",)
+
+
+class RwareParallelEnv(ParallelEnv):
+    """PettingZoo ParallelEnv of one robotic warehouse.
+
+    Args:
+        task: an rware task id (``"tiny-2ag"``, ``"rware-small-4ag-hard-v2"``, ...) or None.
+        seed: seed of the warehouse's generator (``reset(seed=...)`` reseeds it).
+        render_mode: None or ``"rgb_array"`` (``render()`` returns ``[h, w, 3]`` uint8).
+        **overrides: forwarded to :class:`RwareEnv` (``n_agents``, ``observation_type``,
+            ``msg_bits``, ``max_steps``, ``action_mask``, ``include_state``, ...).
+
+    Example:
+        >>> env = RwareParallelEnv("tiny-2ag", seed=0)
+        >>> observations, infos = env.reset()
+        >>> while env.agents:
+        ...     actions = {agent: env.action_space(agent).sample() for agent in env.agents}
+        ...     observations, rewards, terminations, truncations, infos = env.step(actions)
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "name": "rware_v2", "is_parallelizable": True}
+
+    def __init__(self, task: str | None = "tiny-2ag", seed: int | None = None, render_mode: str | None = None,
+                 **overrides: Any):
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"Unsupported render_mode {render_mode!r}; valid choices: None, {list(RENDER_MODES)}")
+        if overrides.pop("num_envs", 1) != 1:
+            raise ValueError("RwareParallelEnv wraps exactly one warehouse (num_envs=1); use RwareEnv for batches")
+        self.render_mode = render_mode
+        self._env = RwareEnv(task, num_envs=1, seed=seed, **overrides)
+        config = self._env.config
+        self.possible_agents = [f"agent_{index}" for index in range(config.n_agents)]
+        self.agents: list[str] = []
+        self._agent_index = {agent: index for index, agent in enumerate(self.possible_agents)}
+        self._msg_bits = config.msg_bits
+        self.observation_spaces = {agent: self._build_observation_space(index)
+                                   for agent, index in self._agent_index.items()}
+        self.action_spaces = {agent: self._build_action_space() for agent in self.possible_agents}
+        if self._env.include_state:
+            self.state_space = _gym_space(self._env.observation_spec["state"], batch_dims=1)
+        self._last: TensorDictBase | None = None
+
+    # ------------------------------------------------------------------ spaces
+    @property
+    def torchrl_env(self) -> RwareEnv:
+        """The wrapped single-warehouse :class:`RwareEnv` (``num_envs=1``)."""
+        return self._env
+
+    def observation_space(self, agent: str) -> gymnasium.Space:
+        return self.observation_spaces[self._checked_agent(agent)]
+
+    def action_space(self, agent: str) -> gymnasium.Space:
+        return self.action_spaces[self._checked_agent(agent)]
+
+    def _checked_agent(self, agent: str) -> str:
+        if agent not in self._agent_index:
+            raise ValueError(f"Unknown agent {agent!r}; valid agents: {self.possible_agents}")
+        return agent
+
+    def _build_observation_space(self, agent_index: int) -> gymnasium.Space:
+        spec = self._env.observation_spec["agents", "observation"]
+        space = _gym_space(spec, batch_dims=2, agent_index=agent_index)
+        if self._env.config.observation_type == ObservationType.DICT:
+            space["self"]["location"] = self._location_space()
+        return space
+
+    def _location_space(self) -> spaces.Box:
+        # The env's spec leaves (x, y) unbounded; the map bounds it.
+        layout = self._env.layout
+        if self._env.config.normalised_coordinates:
+            return spaces.Box(0.0, 1.0, shape=(2,), dtype=np.float32)
+        return spaces.Box(np.zeros(2, dtype=np.int64), np.array([layout.width - 1, layout.height - 1]),
+                          dtype=np.int64)
+
+    def _build_action_space(self) -> gymnasium.Space:
+        if self._msg_bits:
+            return spaces.MultiDiscrete([N_ACTIONS] + [2] * self._msg_bits, dtype=np.int64)
+        return spaces.Discrete(N_ACTIONS)
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
+        """Start an episode. ``seed`` reseeds the warehouse; ``options`` is accepted and ignored.
+
+        Returns:
+            ``(observations, infos)``, each keyed by every agent.
+        """
+        if seed is not None:
+            pass
+        self._last = self._env.reset()
+        self.agents = list(self.possible_agents)
+        return self._observations(self._last), self._infos(self._last)
+
+    def step(self, actions: dict[str, Any]):
+        """Act for every live agent at once.
+
+        Args:
+            actions: ``{agent: action}`` for exactly the agents in ``self.agents``; an action is an
+                integer 0..4, or ``[action, bit, ...]`` with message bits.
+
+        Returns:
+            ``(observations, rewards, terminations, truncations, infos)`` keyed by agent; rewards
+            are Python floats, flags Python bools. At the end of the episode ``self.agents``
+            becomes ``[]``.
+
+        Raises:
+            ValueError: missing or unknown agents, or invalid actions.
+            RuntimeError: no live agents (call ``reset()``).
+        """
+        action_tensor = self._action_tensor(actions)
+        inputs = TensorDict({"agents": TensorDict({"action": action_tensor}, batch_size=(1, len(self.possible_agents)))},
+                            batch_size=(1,))
+        self._last = self._env.step(inputs).get("next")
+        outputs = self._last
+        rewards = outputs.get(("agents", "reward"))[0, :, 0].tolist()
+        terminated = bool(outputs.get("terminated")[0, 0])
+        truncated = bool(outputs.get("truncated")[0, 0])
+        observations, infos = self._observations(outputs), self._infos(outputs)
+        agents = self.agents
+        if terminated or truncated:
+            self.agents = []
+        return (observations,
+                {agent: float(rewards[self._agent_index[agent]]) for agent in agents},
+                dict.fromkeys(agents, terminated),
+                dict.fromkeys(agents, truncated),
+                infos)
+
+    def _action_tensor(self, actions: Mapping[str, Any]) -> torch.Tensor:
+        """``[1, n]`` (or ``[1, n, 1 + msg_bits]``) int64 from ``{agent: action}``, checked."""
+        if not self.agents:
+            raise RuntimeError("step() needs live agents: call reset() to start an episode")
+        if not isinstance(actions, Mapping):
+            raise ValueError(f"actions must be a dict {{agent: action}} for agents {self.agents}, "
+                             f"got {type(actions).__name__}")
+        unknown = [agent for agent in actions if agent not in self.agents]
+        missing = [agent for agent in self.agents if agent not in actions]
+        if unknown or missing:
+            raise ValueError(f"actions must have exactly one entry per live agent: unknown {unknown}, missing "
+                             f"{missing}; valid agents: {self.agents}")
+        rows = [self._checked_action(agent, actions[agent]) for agent in self.possible_agents]
+        return torch.from_numpy(np.stack(rows))[None]
+
+    def _checked_action(self, agent: str, action: Any) -> np.ndarray:
+        value = np.asarray(action)
+        expected_shape = (1 + self._msg_bits,) if self._msg_bits else ()
+        high = np.array([N_ACTIONS] + [2] * self._msg_bits) if self._msg_bits else N_ACTIONS
+        if value.dtype.kind not in "iu" or value.shape != expected_shape or ((value < 0) | (value >= high)).any():
+            names = ", ".join(f"{a.value}={a.name}" for a in Action)
+            valid = (f"[action, bit x {self._msg_bits}] with action in 0..{N_ACTIONS - 1} ({names}) and bits 0/1"
+                     if self._msg_bits else f"an integer in 0..{N_ACTIONS - 1} ({names})")
+            raise ValueError(f"Invalid action {action!r} for {agent}: valid actions are {valid}")
+        return value.astype(np.int64)
+
+    # ------------------------------------------------------------------ outputs
+    def _observations(self, outputs: TensorDictBase) -> dict[str, Any]:
+        per_agent = _to_numpy(outputs.get(("agents", "observation"))[0])  # leaves [n, ...], fresh copies
+        return {agent: _select(per_agent, index) for agent, index in self._agent_index.items()}
+
+    def _infos(self, outputs: TensorDictBase) -> dict[str, dict]:
+        mask = outputs.get(("agents", "action_mask"), None)
+        if mask is None:
+            return {agent: {} for agent in self.possible_agents}
+        mask = mask[0].cpu().numpy().astype(np.int8)
+        return {agent: {"action_mask": mask[index]} for agent, index in self._agent_index.items()}
+
+    def render(self) -> np.ndarray | None:
+        """``[h, w, 3]`` uint8 of the warehouse with ``render_mode="rgb_array"``; else None."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() was called without a render_mode: pass render_mode='rgb_array'")
+            return None
+        return self._env.render(0)
+
+    def state(self) -> np.ndarray:
+        """The global state ``[6, H, W]`` uint8 (shelves, requests, agents, heading + 1, load, goals)."""
+        if not self._env.include_state:
+            raise NotImplementedError("state() needs include_state=True (the default)")
+        if self._last is None:
+            raise RuntimeError("state() needs an episode: call reset() first")
+        return self._last.get("state")[0].cpu().numpy().copy()
+
+    def close(self) -> None:
+        self._env.close()
+
+
+# ---------------------------------------------------------------------- helpers
+def _gym_space(spec: TensorSpec, batch_dims: int, agent_index: int | None = None) -> gymnasium.Space:
+    """The gymnasium space of one element of a TorchRL spec.
+
+    ``batch_dims`` leading dims (``[B]`` or ``[B, n]``) are dropped: the bounds of environment 0
+    (and of agent ``agent_index`` where the spec is per agent) are used.
+    """
+    if isinstance(spec, Composite):
+        return spaces.Dict({key: _gym_space(spec[key], batch_dims, agent_index) for key in spec.keys()})
+    shape = tuple(spec.shape[batch_dims:])
+    element = (0,) * batch_dims if agent_index is None else (0,) * (batch_dims - 1) + (agent_index,)
+    dtype = torch.empty((), dtype=spec.dtype).numpy().dtype
+    if isinstance(spec, MultiCategorical):
+        return spaces.MultiDiscrete(spec.nvec.cpu().numpy(), dtype=dtype)
+    if isinstance(spec, Categorical):
+        if spec.dtype == torch.bool:
+            return spaces.MultiBinary(shape)
+        if shape == ():
+            return spaces.Discrete(spec.space.n)
+        return spaces.MultiDiscrete(np.full(shape, spec.space.n, dtype=np.int64), dtype=dtype)
+    if isinstance(spec, Bounded):
+        low, high = (bound[element].cpu().numpy().astype(dtype) for bound in (spec.space.low, spec.space.high))
+        return spaces.Box(low, high, dtype=dtype)
+    if isinstance(spec, Unbounded):
+        if np.issubdtype(dtype, np.floating):
+            return spaces.Box(-np.inf, np.inf, shape=shape, dtype=dtype)
+        limits = np.iinfo(dtype)
+        return spaces.Box(limits.min, limits.max, shape=shape, dtype=dtype)
+    raise TypeError(f"No gymnasium space for the TorchRL spec {type(spec).__name__}")
+
+
+def _to_numpy(value: torch.Tensor | TensorDictBase) -> np.ndarray | dict:
+    """A tensor, or a nested TensorDict, as numpy copies (detached from the env's buffers)."""
+    if isinstance(value, TensorDictBase):
+        return {key: _to_numpy(value.get(key)) for key in value.keys()}
+    return value.detach().cpu().numpy().copy()
+
+
+def _select(tree: np.ndarray | dict, index: int) -> np.ndarray | dict:
+    """Agent ``index`` of every leaf (``leaf[index, ...]``: scalars stay 0-d arrays)."""
+    if isinstance(tree, dict):
+        return {key: _select(subtree, index) for key, subtree in tree.items()}
+    return tree[index, ...]

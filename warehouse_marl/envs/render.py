@@ -1,0 +1,354 @@
+"""Headless rendering of warehouse states to RGB frames, GIFs and MP4s (numpy + Pillow only).
+
+A frame of a ``H x W`` warehouse drawn with ``cell_size = c`` is ``[H * c + 1, W * c + 1, 3]``
+uint8: every cell is a ``c x c`` tile whose first pixel row and column are the black grid line,
+plus one closing line at the bottom and right. Row 0 of the image is ``y = 0``, so ``UP``
+(``y - 1``) points up on screen, as in the reference's viewer.
+
+The colours follow the reference (``rware/rendering.py``): white highways, dark grey goals,
+dark slate blue shelves, teal requested shelves, dark orange agents, red agents carrying a
+shelf, black heading marks. Storage cells (where shelves may stand) are a light grey so that
+empty ones stay visible.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from functools import lru_cache
+from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+from tensordict import TensorDictBase
+
+from warehouse_marl.envs.layout import Layout
+
+if TYPE_CHECKING:
+    from warehouse_marl.envs.rware_env import RwareEnv
+
+GRID_COLOUR = (0, 0, 0)
+HIGHWAY_COLOUR = (255, 255, 255)
+STORAGE_COLOUR = (228, 228, 236)
+GOAL_COLOUR = (60, 60, 60)
+SHELF_COLOUR = (72, 61, 139)
+REQUESTED_SHELF_COLOUR = (0, 128, 128)
+AGENT_COLOUR = (255, 140, 0)
+LOADED_AGENT_COLOUR = (255, 0, 0)
+HEADING_COLOUR = (0, 0, 0)
+
+MIN_CELL_SIZE = 4
+VIDEO_SUFFIXES = (".gif", ".mp4")
+STATE_FIELDS = ("agent_pos", "agent_dir", "agent_carrying", "shelf_pos", "request_queue")
+
+
+# ---------------------------------------------------------------------------- frames
+class TileMasks(NamedTuple):
+    """Boolean ``[c, c]`` stencils of one cell tile (row 0 and column 0 are the grid line)."""
+
+    interior: np.ndarray
+    shelf: np.ndarray
+    agent_body: np.ndarray
+    heading: np.ndarray  # [4, c, c], indexed by Direction (UP, DOWN, LEFT, RIGHT)
+
+
+@lru_cache(maxsize=16)
+def tile_masks(cell_size: int) -> TileMasks:
+    """The stencils for ``cell_size``; cached because every frame of a video reuses them."""
+    rows, cols = np.indices((cell_size, cell_size))
+    interior = (rows > 0) & (cols > 0)
+    padding = max(1, cell_size // 12)
+    shelf = (rows > padding) & (cols > padding) & (rows < cell_size - padding) & (cols < cell_size - padding)
+    # Continuous coordinates of pixel centres; the interior spans [1, cell_size].
+    y, x = rows + 0.5, cols + 0.5
+    centre = (1 + cell_size) / 2
+    radius = (cell_size - 1) * 0.4
+    agent_body = (y - centre) ** 2 + (x - centre) ** 2 <= radius**2
+    half_width = max(0.5, cell_size / 16)
+    # (distance along the heading, distance across it) for UP, DOWN, LEFT, RIGHT
+    axes = ((centre - y, x - centre), (y - centre, x - centre), (centre - x, y - centre), (x - centre, y - centre))
+    heading = np.stack([(along >= 0) & (along <= radius) & (np.abs(across) <= half_width) for along, across in axes])
+    return TileMasks(interior, shelf, agent_body, heading)
+
+
+def render_state(layout: Layout, state: TensorDictBase, cell_size: int = 24) -> np.ndarray:
+    """Draw one warehouse state as an RGB image.
+
+    Args:
+        layout: the floor plan (``env.layout``).
+        state: ONE environment's state, batch size ``[]``: an entry of ``env.get_state()``, e.g.
+            ``env.get_state()[0]``. Uses ``agent_pos`` [n, 2] (x, y), ``agent_dir`` [n],
+            ``agent_carrying`` [n] (-1 = none), ``shelf_pos`` [S, 2] (x, y), ``request_queue`` [R].
+        cell_size: pixels per cell side, grid line included (>= 4).
+
+    Returns:
+        ``[H * cell_size + 1, W * cell_size + 1, 3]`` uint8.
+    """
+    cell_size = _checked_cell_size(cell_size)
+    fields = _state_arrays(layout, state)
+    masks = tile_masks(cell_size)
+    tiles = _floor_tiles(layout, cell_size)
+    requested = np.isin(np.arange(len(fields["shelf_pos"])), fields["request_queue"])
+    shelf_colours = np.where(requested[:, None], REQUESTED_SHELF_COLOUR, SHELF_COLOUR)
+    _paint(tiles, fields["shelf_pos"], shelf_colours, masks.shelf)
+    loaded = fields["agent_carrying"] >= 0
+    agent_colours = np.where(loaded[:, None], LOADED_AGENT_COLOUR, AGENT_COLOUR)
+    _paint(tiles, fields["agent_pos"], agent_colours, masks.agent_body)
+    _paint(tiles, fields["agent_pos"], np.asarray(HEADING_COLOUR), masks.heading[fields["agent_dir"]])
+    return _close_grid(tiles)
+
+
+def _checked_cell_size(cell_size: int) -> int:
+    if isinstance(cell_size, bool) or not isinstance(cell_size, (int, np.integer)) or cell_size < MIN_CELL_SIZE:
+        raise ValueError(f"cell_size must be an integer >= {MIN_CELL_SIZE}, got {cell_size!r}")
+    return int(cell_size)
+
+
+def _state_arrays(layout: Layout, state: TensorDictBase) -> dict[str, np.ndarray]:
+    """The fields :func:`render_state` draws, as int64 numpy arrays, checked against ``layout``."""
+    if not isinstance(state, TensorDictBase):
+        raise ValueError(f"state must be a TensorDict from env.get_state()[env_index], got {type(state).__name__}")
+    if state.batch_size != ():
+        raise ValueError(f"render_state draws one environment: index the batched state first, e.g. "
+                         f"env.get_state()[0] (got batch size {list(state.batch_size)})")
+    missing = [key for key in STATE_FIELDS if key not in state.keys()]
+    if missing:
+        raise ValueError(f"state lacks field(s) {missing}; render_state needs {list(STATE_FIELDS)}")
+    arrays = {key: state.get(key).detach().cpu().numpy().astype(np.int64) for key in STATE_FIELDS}
+    for key in ("agent_pos", "shelf_pos"):
+        xy = arrays[key]
+        if xy.ndim != 2 or xy.shape[1] != 2:
+            raise ValueError(f"state[{key!r}] must be [count, 2] (x, y), got shape {list(xy.shape)}")
+        outside = (xy[:, 0] < 0) | (xy[:, 0] >= layout.width) | (xy[:, 1] < 0) | (xy[:, 1] >= layout.height)
+        if outside.any():
+            raise ValueError(f"state[{key!r}] has positions outside the {layout.width}x{layout.height} map: "
+                             f"{xy[outside][:3].tolist()}")
+    n_agents = len(arrays["agent_pos"])
+    if arrays["agent_dir"].shape != (n_agents,) or arrays["agent_carrying"].shape != (n_agents,):
+        raise ValueError(f"state['agent_dir'] and state['agent_carrying'] must be [{n_agents}], got "
+                         f"{list(arrays['agent_dir'].shape)} and {list(arrays['agent_carrying'].shape)}")
+    if ((arrays["agent_dir"] < 0) | (arrays["agent_dir"] > 3)).any():
+        raise ValueError(f"state['agent_dir'] must be 0..3 (UP, DOWN, LEFT, RIGHT), got {arrays['agent_dir'].tolist()}")
+    return arrays
+
+
+def _floor_tiles(layout: Layout, cell_size: int) -> np.ndarray:
+    """``[H, c, W, c, 3]`` uint8 canvas (a view per cell tile) with floor colours and grid lines."""
+    floor = np.where(layout.highways[..., None], HIGHWAY_COLOUR, STORAGE_COLOUR).astype(np.uint8)
+    if layout.goals:
+        goal_x, goal_y = np.asarray(layout.goals).T
+        floor[goal_y, goal_x] = GOAL_COLOUR
+    tiles = np.broadcast_to(floor[:, None, :, None, :],
+                            (layout.height, cell_size, layout.width, cell_size, 3)).copy()
+    tiles[:, 0] = GRID_COLOUR
+    tiles[:, :, :, 0] = GRID_COLOUR
+    return tiles
+
+
+def _paint(tiles: np.ndarray, xy: np.ndarray, colours: np.ndarray, masks: np.ndarray) -> None:
+    """Colour the ``masks`` pixels of the tiles at ``xy`` ([k, 2] x, y) in place.
+
+    ``colours`` is [k, 3] or [3]; ``masks`` is [c, c] or [k, c, c]. Positions must be distinct
+    (they are: agents never share a cell, nor do shelves).
+    """
+    if len(xy) == 0:
+        return
+    xs, ys = xy[:, 0], xy[:, 1]
+    # Advanced indices on axes 0 and 2 around a slice: the result is [k, c, c, 3].
+    patches = tiles[ys, :, xs]
+    colours = np.asarray(colours, dtype=np.uint8).reshape(-1, 1, 1, 3)
+    masks = np.broadcast_to(masks, patches.shape[:3])
+    tiles[ys, :, xs] = np.where(masks[..., None], colours, patches)
+
+
+def _close_grid(tiles: np.ndarray) -> np.ndarray:
+    """``[H * c + 1, W * c + 1, 3]``: the tiles as one image plus the closing bottom/right lines."""
+    height, cell_size, width = tiles.shape[:3]
+    image = np.empty((height * cell_size + 1, width * cell_size + 1, 3), dtype=np.uint8)
+    image[:-1, :-1] = tiles.reshape(height * cell_size, width * cell_size, 3)
+    image[-1] = GRID_COLOUR
+    image[:, -1] = GRID_COLOUR
+    return image
+
+
+# ---------------------------------------------------------------------------- videos
+def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: int = 10) -> Path:
+    """Write RGB frames (each ``[h, w, 3]`` uint8, all the same shape) to ``path`` atomically.
+
+    ``.gif`` is written with Pillow and loops forever (consecutive identical frames are merged
+    into one longer frame, so the playback time is unchanged); ``.mp4`` needs imageio with
+    imageio-ffmpeg (``pip install 'warehouse-marl[video]'``) and is padded to even sides for
+    H.264. The video is written to a temporary file next to ``path`` and renamed over it, so
+    a failure never leaves a partial file. Parent directories are created; an existing regular
+    file is replaced, anything else at ``path`` (a directory, ...) raises.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        ValueError: unknown suffix, bad fps or bad frames.
+        RuntimeError: ``.mp4`` without imageio-ffmpeg.
+        FileExistsError: ``path`` exists and is not a regular file.
+    """
+    path = Path(path)
+    writer = _video_writer(path)
+    fps = _checked_fps(fps)
+    frames = _checked_frames(frames)
+    _check_destination(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle, temporary = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(handle)
+    try:
+        writer(frames, Path(temporary), fps)
+        # mkstemp creates the file 0600; give the video the mode a plain open() would.
+        os.chmod(temporary, 0o666 & ~_current_umask())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _video_writer(path: Path) -> Callable[[list[np.ndarray], Path, float], None]:
+    """The writer for ``path``'s suffix; checks its dependencies before any frame is drawn."""
+    suffix = path.suffix.lower()
+    if suffix == ".gif":
+        return _write_gif
+    if suffix == ".mp4":
+        _import_ffmpeg_imageio()
+        return _write_mp4
+    raise ValueError(f"Unsupported video suffix {path.suffix!r} in {str(path)!r}; valid suffixes: {list(VIDEO_SUFFIXES)}")
+
+
+def _checked_fps(fps: float) -> float:
+    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)) \
+            or not math.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps must be a positive number, got {fps!r}")
+    return float(fps)
+
+
+def _checked_frames(frames: Sequence[np.ndarray]) -> list[np.ndarray]:
+    frames = [np.asarray(frame) for frame in frames]
+    if not frames:
+        raise ValueError("write_video needs at least one frame")
+    first = frames[0]
+    if first.ndim != 3 or first.shape[2] != 3 or first.dtype != np.uint8:
+        raise ValueError(f"frames must be [height, width, 3] uint8 RGB arrays, got frame 0 of shape "
+                         f"{list(first.shape)} and dtype {first.dtype}")
+    for index, frame in enumerate(frames):
+        if frame.shape != first.shape or frame.dtype != np.uint8:
+            raise ValueError(f"all frames must have frame 0's shape {list(first.shape)} and dtype uint8; frame "
+                             f"{index} has shape {list(frame.shape)} and dtype {frame.dtype}")
+    return frames
+
+
+def _check_destination(path: Path) -> None:
+    if path.exists() and not path.is_file():
+        raise FileExistsError(f"{str(path)!r} exists and is not a regular file; refusing to replace it")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise FileExistsError(f"the parent {str(path.parent)!r} of {str(path)!r} is not a directory")
+
+
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _write_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
+    from PIL import Image
+
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=max(10, round(1000 / fps)), loop=0)
+
+
+def _import_ffmpeg_imageio():
+    try:
+        import imageio.v2 as imageio
+        import imageio_ffmpeg  # noqa: F401  (imageio's FFMPEG plugin needs it)
+    except ImportError as error:
+        raise RuntimeError("Writing .mp4 needs imageio with imageio-ffmpeg: pip install 'warehouse-marl[video]' "
+                           "(or write a .gif, which only needs Pillow)") from error
+    return imageio
+
+
+def _write_mp4(frames: list[np.ndarray], path: Path, fps: float) -> None:
+    imageio = _import_ffmpeg_imageio()
+    height, width = frames[0].shape[:2]
+    # H.264 in yuv420p needs even sides; pad with white rather than let ffmpeg rescale.
+    pad = ((0, height % 2), (0, width % 2), (0, 0))
+    with imageio.get_writer(path, format="FFMPEG", mode="I", fps=fps, codec="libx264",
+                            macro_block_size=2) as writer:
+        for frame in frames:
+            writer.append_data(np.pad(frame, pad, constant_values=255))
+
+
+# ---------------------------------------------------------------------------- episodes
+def record_episode(env: RwareEnv, path: str | Path, policy: Callable[[TensorDictBase], TensorDictBase] | None = None,
+                   max_steps: int | None = None, env_index: int = 0, fps: int = 10, cell_size: int = 24) -> Path:
+    """Reset ``env``, play one episode of environment ``env_index`` and write it as a video.
+
+    All ``B`` environments step together; the others are reset when they finish first. The
+    video holds the reset frame and one frame per step, up to and including the step where
+    environment ``env_index`` is done (or ``max_steps`` steps).
+
+    Args:
+        env: a :class:`~warehouse_marl.envs.rware_env.RwareEnv` (any batch size).
+        path: ``.gif`` or ``.mp4`` destination (see :func:`write_video`).
+        policy: TorchRL-style callable: takes the root tensordict ``[B]`` and returns it with
+            ``("agents", "action")`` set (e.g. a TensorDictModule). None: uniformly random actions.
+        max_steps: stop after this many steps; None runs until ``env_index`` is done, which
+            needs a time or inactivity limit in the env's config.
+        env_index: which environment of the batch to film.
+        fps, cell_size: passed to :func:`write_video` and :func:`render_state`.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+    """
+    path = Path(path)
+    _video_writer(path)  # fail on a bad suffix or a missing dependency before playing
+    _checked_fps(fps)
+    _checked_cell_size(cell_size)
+    if isinstance(env_index, bool) or not isinstance(env_index, int) or not 0 <= env_index < env.num_envs:
+        raise ValueError(f"env_index must be an integer in 0..{env.num_envs - 1}, got {env_index!r}")
+    step_limit = _episode_step_limit(env, max_steps)
+    frames = _play_and_render(env, policy or env.rand_action, step_limit, env_index, cell_size)
+    return write_video(frames, path, fps=fps)
+
+
+def _episode_step_limit(env: RwareEnv, max_steps: int | None) -> int | None:
+    if max_steps is None:
+        if env.config.max_steps is None and env.config.max_inactivity_steps is None:
+            raise ValueError("the env has no time or inactivity limit, so its episodes never end: pass max_steps")
+        return None
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
+        raise ValueError(f"max_steps must be a non-negative integer or None, got {max_steps!r}")
+    return max_steps
+
+
+def _play_and_render(env: RwareEnv, policy: Callable[[TensorDictBase], TensorDictBase], step_limit: int | None,
+                     env_index: int, cell_size: int) -> list[np.ndarray]:
+    """Frames of environment ``env_index`` from a fresh reset until it is done or ``step_limit``."""
+    import torch
+    from torchrl.envs.utils import step_mdp
+
+    with torch.no_grad():
+        tensordict = env.reset()
+        frames = [env.render(env_index, cell_size=cell_size)]
+        steps = 0
+        while step_limit is None or steps < step_limit:
+            tensordict = policy(tensordict)
+            if not isinstance(tensordict, TensorDictBase):
+                raise TypeError(f"policy must return the tensordict with ('agents', 'action') set, got "
+                                f"{type(tensordict).__name__}")
+            # step + render before any reset: the final frame must show the finished state.
+            tensordict = env.step(tensordict)
+            steps += 1
+            frames.append(env.render(env_index, cell_size=cell_size))
+            if bool(tensordict.get(("next", "done"))[env_index].any()):
+                break
+            tensordict = env.maybe_reset(step_mdp(tensordict))
+    return frames
