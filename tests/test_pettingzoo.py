@@ -226,3 +226,23 @@ def test_constructor_checks():
     env = RwareParallelEnv("tiny-2ag", n_agents=4)
     assert env.possible_agents == [f"agent_{i}" for i in range(4)]
     assert env.metadata == {"render_modes": ["rgb_array"], "name": "rware_v2", "is_parallelizable": True}
+
+
+@pytest.mark.parametrize("deliverer", [0, 1])
+def test_rewards_are_per_agent(deliverer):
+    env = RwareParallelEnv("tiny-2ag", seed=0)  # individual rewards
+    env.reset()
+    state = env.torchrl_env.get_state()
+    shelf = int(state["request_queue"][0, 0])
+    goal_x, goal_y = env.torchrl_env.layout.goals[0]
+    above_goal = torch.tensor([goal_x, goal_y - 1])
+    idle = 1 - deliverer
+    state["agent_pos"][0, deliverer] = above_goal
+    state["agent_pos"][0, idle] = torch.tensor([0, 0])
+    state["agent_dir"][0, deliverer] = 1  # DOWN, towards the goal
+    state["agent_carrying"][0] = torch.tensor([shelf if i == deliverer else -1 for i in range(2)])
+    state["shelf_pos"][0, shelf] = above_goal
+    env.torchrl_env.set_state(state)
+    actions = {f"agent_{deliverer}": 1, f"agent_{idle}": 0}  # FORWARD onto the goal / NOOP
+    _, rewards, *_ = env.step(actions)
+    assert rewards == {f"agent_{deliverer}": 1.0, f"agent_{idle}": 0.0}

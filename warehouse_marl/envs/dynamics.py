@@ -26,6 +26,10 @@ from warehouse_marl.envs.movement import resolve_moves
 from warehouse_marl.envs.types import Action, RewardType, StepInfo, WarehouseState
 
 
+# Plain ints: under torch.compile (2.13), ``tensor == IntEnum member`` traces to a Python bool.
+FORWARD, TOGGLE_LOAD = int(Action.FORWARD), int(Action.TOGGLE_LOAD)
+
+
 @dataclass(frozen=True)
 class Rules:
     """The scalar parameters that the dynamics need."""
@@ -72,7 +76,7 @@ def plan_moves(geometry: Geometry, rules: Rules, state: WarehouseState, actions:
     carrying = carried < n_shelves
 
     # Requested moves; a move off the map leaves the agent standing.
-    forward = actions == Action.FORWARD
+    forward = actions == FORWARD
     ahead = cell + geometry.move_delta[heading]
     ahead_in_map = geometry.in_map[ahead]
     target = torch.where(forward & ahead_in_map, ahead, cell)
@@ -90,7 +94,7 @@ def plan_moves(geometry: Geometry, rules: Rules, state: WarehouseState, actions:
     new_heading = geometry.turn[actions, heading]
 
     # Pick up (the shelf under an empty-handed agent) and drop (only off the highways).
-    toggle = actions == Action.TOGGLE_LOAD
+    toggle = actions == TOGGLE_LOAD
     shelf_here = shelf_grid.gather(1, cell).long()
     picks = toggle & ~carrying & (shelf_here < n_shelves)
     drops = toggle & carrying & ~geometry.highway[cell]

@@ -123,7 +123,7 @@ class RwareParallelEnv(ParallelEnv):
             ``(observations, infos)``, each keyed by every agent.
         """
         if seed is not None:
-            pass
+            self._env.set_seed(seed)
         self._last = self._env.reset()
         self.agents = list(self.possible_agents)
         return self._observations(self._last), self._infos(self._last)

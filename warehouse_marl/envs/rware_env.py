@@ -335,10 +335,18 @@ class RwareEnv(EnvBase):
 
     # ------------------------------------------------------------------ rendering
     def render(self, env_index: int = 0, cell_size: int = 24):
-        """An RGB image ``[height, width, 3]`` uint8 of environment ``env_index`` (no display needed)."""
+        """An RGB image ``[H * cell_size + 1, W * cell_size + 1, 3]`` uint8 of environment ``env_index``
+        (pure numpy: no pyglet, no display)."""
         from warehouse_marl.envs.render import render_state
 
-        return render_state(self.layout, self.get_state()[env_index], cell_size=cell_size)
+        if self._state is None:
+            raise RuntimeError("render() needs a state: call reset() first")
+        if not -self.num_envs <= env_index < self.num_envs:
+            raise ValueError(f"env_index must be in 0..{self.num_envs - 1}, got {env_index}")
+        env_index %= self.num_envs
+        # Convert only the rendered environment's state, not the whole batch.
+        one = WarehouseState(*(field[env_index:env_index + 1] for field in self._state))
+        return render_state(self.layout, state_to_tensordict(self.geometry, self.rules, one)[0], cell_size=cell_size)
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(task={self.task!r}, num_envs={self.num_envs}, n_agents={self.n_agents}, "
