@@ -117,17 +117,35 @@ def plan_moves(geometry: Geometry, rules: Rules, state: WarehouseState, actions:
     )
 
 
+def put_rows(table: torch.Tensor, index: torch.Tensor, values) -> None:
+    """``table[b, index[b, j]] = values[b, j]`` in place, for a ``[B, K]`` table.
+
+    The same as ``table.scatter_(1, index, values)``, written as one flat ``index_put_``, which is
+    several times faster on the CPU. Indices within a row must be distinct (or point at a trash
+    slot whose value does not matter).
+    """
+    rows, width = table.shape
+    offsets = torch.arange(0, rows * width, width, device=table.device).view(rows, *([1] * (index.dim() - 1)))
+    flat = (index + offsets).reshape(-1)
+    if isinstance(values, torch.Tensor):
+        table.view(-1).index_put_((flat,), values.reshape(-1).to(table.dtype))
+    else:
+        table.view(-1).index_fill_(0, flat, values)
+
+
 def apply_moves(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePlan) -> WarehouseState:
-    """Write the planned moves into the grid caches (in place) and return the moved state."""
+    """Write the planned moves into the position caches (in place) and return the moved state."""
     n, n_shelves, trash = rules.n_agents, rules.n_shelves, geometry.trash
-    cell, agent_grid, shelf_grid = state.agent_cell, state.agent_grid, state.shelf_grid
+    cell = state.agent_cell
     # Clear every old cell first, then write the new ones, so chains of movers stay consistent.
-    # Agents that keep their shelf in place write to the trash slot.
-    shelf_grid.scatter_(1, torch.where(plan.moved_shelf, cell, trash), n_shelves)
-    shelf_grid.scatter_(1, torch.where(plan.moved_shelf, plan.new_cell, trash), state.carried_shelf.to(shelf_grid.dtype))
-    shelf_grid[:, trash] = n_shelves
-    agent_grid.scatter_(1, cell, n)
-    agent_grid.scatter_(1, plan.new_cell, torch.arange(n, dtype=agent_grid.dtype, device=cell.device).expand_as(cell))
+    # Agents that keep their shelf in place write to the trash slots.
+    moved = plan.moved_shelf
+    state.shelf_grid.scatter_(1, torch.where(moved, cell, trash), n_shelves)
+    put_rows(state.shelf_grid, torch.where(moved, plan.new_cell, trash), state.carried_shelf)
+    state.shelf_grid[:, trash] = n_shelves
+    put_rows(state.shelf_cell, torch.where(moved, state.carried_shelf, n_shelves), plan.new_cell)
+    state.agent_grid.scatter_(1, cell, n)
+    put_rows(state.agent_grid, plan.new_cell, torch.arange(n, device=cell.device).expand_as(cell))
     return state._replace(agent_cell=plan.new_cell, agent_dir=plan.new_heading, carried_shelf=plan.new_carried,
                           has_delivered=plan.has_delivered, message=plan.message)
 
@@ -244,12 +262,15 @@ def initial_state(geometry: Geometry, rules: Rules, batch: int, generator: torch
         queue = torch.zeros(batch, 0, dtype=torch.int64, device=device)
     requested = torch.zeros(batch, n_shelves + 1, dtype=torch.bool, device=device)
     requested.scatter_(1, queue, True)
-    agent_grid, shelf_grid = build_grids(geometry, agent_cell, geometry.shelf_home.expand(batch, n_shelves))
+    shelf_cell = torch.cat([geometry.shelf_home, geometry.shelf_home.new_full((1,), geometry.trash)])
+    shelf_cell = shelf_cell.expand(batch, n_shelves + 1).clone()
+    agent_grid, shelf_grid = build_grids(geometry, agent_cell, shelf_cell[:, :n_shelves])
     zeros = torch.zeros(batch, dtype=torch.int64, device=device)
     return WarehouseState(
         agent_cell=agent_cell,
         agent_dir=agent_dir,
         carried_shelf=torch.full((batch, n), n_shelves, dtype=torch.int64, device=device),
+        shelf_cell=shelf_cell,
         request_queue=queue,
         requested=requested,
         has_delivered=torch.zeros(batch, n, dtype=torch.bool, device=device),

@@ -24,7 +24,7 @@ def state_to_tensordict(geometry: Geometry, rules: Rules, state: WarehouseState)
         "agent_pos": geometry.xy_of(state.agent_cell),
         "agent_dir": state.agent_dir.clone(),
         "agent_carrying": carrying,
-        "shelf_pos": geometry.xy_of(shelf_cells(state.shelf_grid, rules.n_shelves)),
+        "shelf_pos": geometry.xy_of(state.shelf_cell[:, :rules.n_shelves]),
         "request_queue": state.request_queue.clone(),
         "step_count": state.step_count.clone(),
         "inactive_steps": state.inactive_steps.clone(),
@@ -101,18 +101,10 @@ def state_from_tensordict(geometry: Geometry, rules: Rules, td: TensorDictBase, 
     return WarehouseState(
         agent_cell=agent_cell, agent_dir=agent_dir,
         carried_shelf=torch.where(carried, carrying, n_shelves),
+        shelf_cell=torch.cat([shelf_cell, shelf_cell.new_full((batch, 1), geometry.trash)], 1),
         request_queue=queue, requested=requested, has_delivered=delivered, message=message,
         step_count=step_count, inactive_steps=inactive, agent_grid=agent_grid, shelf_grid=shelf_grid,
     )
-
-
-def shelf_cells(shelf_grid: torch.Tensor, n_shelves: int) -> torch.Tensor:
-    """``[B, S]`` cell of each shelf, read back from the ``[B, cells + 1]`` shelf grid."""
-    batch = shelf_grid.shape[0]
-    cells = torch.arange(shelf_grid.shape[1], device=shelf_grid.device).expand(batch, -1)
-    out = torch.zeros(batch, n_shelves + 1, dtype=torch.int64, device=shelf_grid.device)
-    out.scatter_(1, shelf_grid.long(), cells)  # empty cells (index n_shelves) land in the extra column
-    return out[:, :n_shelves]
 
 
 def _has_repeats(values: torch.Tensor) -> torch.Tensor:

@@ -76,6 +76,8 @@ class WarehouseState(NamedTuple):
         agent_cell: ``[B, n]`` int64, cell of each agent.
         agent_dir: ``[B, n]`` int64, :class:`Direction` value.
         carried_shelf: ``[B, n]`` int64, shelf index carried by each agent, ``n_shelves`` if none.
+        shelf_cell: ``[B, S + 1]`` int64, cell of each shelf (shelves numbered in the reference's
+            row-major order); the last entry is a write-only trash slot.
         request_queue: ``[B, R]`` int64, requested shelf indices (distinct).
         requested: ``[B, S + 1]`` bool, ``requested[shelf]``; the last entry is always False.
         has_delivered: ``[B, n]`` bool, TWO_STAGE bookkeeping: delivered and not yet dropped.
@@ -85,13 +87,13 @@ class WarehouseState(NamedTuple):
         agent_grid: ``[B, cells + 1]`` int16 (int32 beyond 32k agents), agent index per cell (``n_agents`` = none); a cache
             derived from ``agent_cell``. The last entry is a write-only trash slot.
         shelf_grid: ``[B, cells + 1]`` int16 (int32 beyond 32k shelves), shelf index per cell (``n_shelves`` = none), with a
-            trash slot like ``agent_grid``. Shelves are numbered in the reference's row-major
-            order; this grid is the only record of where they stand.
+            trash slot like ``agent_grid``; a cache derived from ``shelf_cell``.
     """
 
     agent_cell: torch.Tensor
     agent_dir: torch.Tensor
     carried_shelf: torch.Tensor
+    shelf_cell: torch.Tensor
     request_queue: torch.Tensor
     requested: torch.Tensor
     has_delivered: torch.Tensor
