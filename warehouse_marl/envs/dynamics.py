@@ -25,7 +25,6 @@ from warehouse_marl.envs.geometry import Geometry
 from warehouse_marl.envs.movement import resolve_moves
 from warehouse_marl.envs.types import Action, RewardType, StepInfo, WarehouseState
 
-
 # Plain ints: under torch.compile (2.13), ``tensor == IntEnum member`` traces to a Python bool.
 FORWARD, TOGGLE_LOAD = int(Action.FORWARD), int(Action.TOGGLE_LOAD)
 

@@ -1,0 +1,79 @@
+"""End-to-end training throughput (collect + store + update) per algorithm on tiny-2ag.
+
+    python benchmarks/train_throughput.py                    # every algorithm, default settings
+    python benchmarks/train_throughput.py --paper-ratio      # off-policy at the paper's update ratio
+    python benchmarks/train_throughput.py --algos qmix ippo --batches 20
+
+Frames/s are measured after a warm-up (replay buffers filled, first updates done) over whole
+collector batches, exactly as ``warehouse-marl-train`` runs them (no evaluation or logging).
+The paper's ratio (EPyMARL's episode runner): one update on 32 episodes (16,000 transitions of
+a 500-step episode) per 500 collected frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import torch
+from hydra import compose, initialize_config_module
+from torchrl.collectors import Collector
+
+from warehouse_marl.training import Trainer, register_schemas, to_settings
+
+PAPER_RATIO = ["algo.num_envs=50", "algo.frames_per_batch=500", "algo.batch_size=16000", "algo.updates_per_batch=1"]
+OFF_POLICY = ("qmix", "vdn", "iql", "masac")
+
+
+def measure(algo: str, overrides: list[str], batches: int) -> dict[str, float]:
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[f"algo={algo}", "logger=none", "train.progress_bar=false",
+                                                       "run_dir=/tmp/warehouse_marl_bench", *overrides])
+    trainer = Trainer(to_settings(cfg))
+    algo_cfg = trainer.config.algo
+    fpb = algo_cfg.frames_per_batch
+    warmup = 3
+    if trainer.parts.off_policy:  # fill the buffer so that every measured batch runs its updates
+        warmup += -(-algo_cfg.batch_size // fpb)
+    collector = Collector(trainer.env, trainer.parts.collection_policy, frames_per_batch=fpb,
+                          total_frames=fpb * (warmup + batches), trust_policy=True)
+    updates_before, start = 0, None
+    for index, batch in enumerate(collector):
+        if index == warmup:
+            start, updates_before = time.perf_counter(), trainer.learner.updates
+        if trainer.parts.exploration is not None:
+            trainer.parts.exploration.step(batch.numel())
+        trainer.learner.learn(batch)
+    elapsed = time.perf_counter() - start
+    collector.shutdown()
+    updates = trainer.learner.updates - updates_before
+    sampled = updates * getattr(algo_cfg, "batch_size", 0) if trainer.parts.off_policy else \
+        updates * algo_cfg.minibatch_size
+    return {"fps": fpb * batches / elapsed, "updates_per_1k_frames": 1000 * updates / (fpb * batches),
+            "samples_per_frame": sampled / (fpb * batches), "num_envs": algo_cfg.num_envs, "frames_per_batch": fpb}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algos", nargs="*", default=["ippo", "mappo", "qmix", "vdn", "iql", "masac"])
+    parser.add_argument("--batches", type=int, default=10)
+    parser.add_argument("--paper-ratio", action="store_true", help="off-policy algorithms at the paper's ratio")
+    parser.add_argument("--compile", action="store_true", help="env.compile=true")
+    args = parser.parse_args()
+    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, "
+          f"torch {torch.__version__}")
+    print("| algorithm | setting | num_envs | frames/batch | updates / 1k frames | sampled transitions / frame | frames/s |")
+    print("|---|---|---|---|---|---|---|")
+    for algo in args.algos:
+        settings = ["default"] + (["paper ratio"] if args.paper_ratio and algo in OFF_POLICY else [])
+        for setting in settings:
+            overrides = (PAPER_RATIO if setting == "paper ratio" else []) + (["env.compile=true"] if args.compile else [])
+            result = measure(algo, overrides, args.batches)
+            print(f"| {algo} | {setting} | {result['num_envs']} | {result['frames_per_batch']} | "
+                  f"{result['updates_per_1k_frames']:.2f} | {result['samples_per_frame']:.1f} | {result['fps']:,.0f} |",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,12 @@
+defaults:
+  - ppo_schema
+name: ippo
+lr: 5e-4
+gamma: 0.99
+num_envs: 512
+frames_per_batch: 25600  # 50 steps of 512 warehouses
+epochs: 4
+minibatch_size: 6400
+clip_epsilon: 0.2
+entropy_coef: 0.01
+gae_lambda: 0.95

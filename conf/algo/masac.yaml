@@ -1,0 +1,14 @@
+defaults:
+  - sac_schema
+name: masac
+lr: 5e-4
+gamma: 0.99
+num_envs: 64
+frames_per_batch: 640  # 10 steps of 64 warehouses
+buffer_size: 200000
+batch_size: 4096
+updates_per_batch: 1
+alpha_init: 1.0
+target_entropy_weight: 0.5
+target_update: soft
+target_tau: 0.005

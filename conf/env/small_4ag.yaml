@@ -1,0 +1,3 @@
+defaults:
+  - env_schema
+task: small-4ag

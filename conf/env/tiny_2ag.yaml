@@ -1,0 +1,3 @@
+defaults:
+  - env_schema
+task: tiny-2ag

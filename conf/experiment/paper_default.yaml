@@ -1,0 +1,22 @@
+# @package _global_
+# The paper's "default" settings for value decomposition (EPyMARL's QMIX config): batch of 32
+# episodes, a 5,000-episode buffer, epsilon annealed over 50k steps, 2M steps, lr 5e-4, one
+# update per collected 500-step episode. Our MLP agents learn from transitions, so "episodes"
+# become their transitions: 32 x 500 = 16,000 per update, 5,000 x 500 = 2.5M in the buffer
+# (about 4 GB for tiny-2ag with the state grid). For algo=qmix|vdn|iql.
+algo:
+  lr: 5e-4
+  num_envs: 50
+  frames_per_batch: 500
+  batch_size: 16000
+  buffer_size: 2500000
+  updates_per_batch: 1
+  eps_start: 1.0
+  eps_end: 0.05
+  eps_anneal_frames: 50000
+  target_update: hard
+  target_update_interval: 200
+  double_q: true
+  standardise_rewards: false
+train:
+  total_frames: 2000000

@@ -1,0 +1,76 @@
+"""Every algorithm learns the easy corridor warehouse (conf/env/easy_corridor.yaml).
+
+Three shelves next to one goal, two agents, 50-step episodes: a uniformly random policy scores
+about 0.06 deliveries per episode (measured in ``test_random_policy_scores_near_zero``); each
+algorithm must reach a greedy team return far above that within a CI-sized budget.
+"""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from warehouse_marl.envs import RwareEnv
+from warehouse_marl.training import Trainer, register_schemas, to_settings
+
+register_schemas()
+
+COMMON = ["env=easy_corridor", "logger=none", "train.progress_bar=false", "train.gif=false",
+          "train.eval_episodes=64"]
+# Budgets and settings for a fast learning signal on two CPU cores.
+LEARNING = {
+    "ippo": (["algo.num_envs=64", "algo.frames_per_batch=6400", "algo.minibatch_size=3200", "algo.lr=1e-3"],
+             400_000, 2.0),
+    "mappo": (["algo.num_envs=64", "algo.frames_per_batch=6400", "algo.minibatch_size=3200", "algo.lr=1e-3"],
+              400_000, 2.0),
+    "qmix": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.eps_anneal_frames=100000",
+              "algo.target_update_interval=100", "algo.buffer_size=100000", "algo.lr=1e-3"], 200_000, 1.0),
+    "vdn": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.eps_anneal_frames=100000",
+             "algo.target_update_interval=100", "algo.buffer_size=100000", "algo.lr=1e-3"], 200_000, 1.0),
+    "iql": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.eps_anneal_frames=100000",
+             "algo.target_update_interval=100", "algo.buffer_size=100000", "algo.lr=1e-3"], 200_000, 1.0),
+    "masac": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.buffer_size=100000",
+               "algo.lr=1e-3"], 200_000, 1.0),
+}
+
+
+def make_trainer(algo: str, overrides: list[str], total_frames: int, run_dir, seed: int = 0) -> Trainer:
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[
+            f"algo={algo}", *COMMON, *overrides, f"train.total_frames={total_frames}",
+            f"train.log_interval={max(total_frames // 10, 1)}", f"train.eval_interval={total_frames}",
+            f"train.checkpoint_interval={total_frames}", f"seed={seed}", f"run_dir={run_dir}"])
+    return Trainer(to_settings(cfg))
+
+
+def test_random_policy_scores_near_zero():
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["env=easy_corridor"])
+    env = RwareEnv(cfg.env.task, num_envs=1024, seed=0, **cfg.env.overrides)
+    rollout = env.rollout(50, break_when_any_done=False)
+    assert rollout["next", "agents", "reward"].sum((1, 2, 3)).mean() < 0.15
+
+
+@pytest.mark.parametrize("algo", sorted(LEARNING))
+def test_algorithm_learns(algo, tmp_path):
+    overrides, frames, threshold = LEARNING[algo]
+    trainer = make_trainer(algo, overrides, frames, tmp_path)
+    final = trainer.run()
+    assert final["eval/team_return"] >= threshold, f"{algo} greedy team return {final['eval/team_return']:.2f}"
+
+
+def _metrics_without_timing(run_dir, seed: int) -> list[dict[str, str]]:
+    make_trainer("qmix", LEARNING["qmix"][0], 3200, run_dir, seed=seed).run()
+    with open(run_dir / "metrics.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    return [{k: v for k, v in row.items() if "fps" not in k and "wall_time" not in k} for row in rows]
+
+
+def test_same_seed_gives_identical_metrics(tmp_path):
+    first = _metrics_without_timing(tmp_path / "a", seed=3)
+    second = _metrics_without_timing(tmp_path / "b", seed=3)
+    other = _metrics_without_timing(tmp_path / "c", seed=4)
+    assert len(first) >= 5 and first == second
+    assert first != other, "a different seed must change the run"

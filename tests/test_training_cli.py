@@ -1,0 +1,182 @@
+"""The training and evaluation apps end to end, as a user runs them (subprocesses)."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from warehouse_marl.training.checkpoint import load_checkpoint
+
+QUICK = ["env=easy_corridor", "train.total_frames=1280", "train.log_interval=640", "train.eval_interval=640",
+         "train.eval_episodes=2", "train.checkpoint_interval=640", "train.progress_bar=false"]
+SMALL_ALGO = {
+    "ippo": ["algo.num_envs=16", "algo.frames_per_batch=640", "algo.minibatch_size=320"],
+    "mappo": ["algo.num_envs=16", "algo.frames_per_batch=640", "algo.minibatch_size=320"],
+    "qmix": ["algo.batch_size=128", "algo.num_envs=16", "algo.frames_per_batch=320"],
+    "vdn": ["algo.batch_size=128", "algo.num_envs=16", "algo.frames_per_batch=320"],
+    "iql": ["algo.batch_size=128", "algo.num_envs=16", "algo.frames_per_batch=320"],
+    "masac": ["algo.batch_size=128", "algo.num_envs=16", "algo.frames_per_batch=320"],
+}
+
+
+def train(*overrides: str, cwd: Path, check: bool = True) -> subprocess.CompletedProcess:
+    result = subprocess.run([sys.executable, "-m", "warehouse_marl.train", *overrides], cwd=cwd,
+                            capture_output=True, text=True, timeout=600, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    if check and result.returncode != 0:
+        raise AssertionError(f"training failed ({result.returncode}):\n{result.stderr[-3000:]}")
+    return result
+
+
+def read_metrics(run_dir: Path) -> list[dict[str, str]]:
+    with open(run_dir / "metrics.csv", newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.mark.parametrize("algo", sorted(SMALL_ALGO))
+def test_every_algorithm_through_the_cli(algo, tmp_path):
+    run_dir = tmp_path / algo
+    train(f"algo={algo}", *QUICK, *SMALL_ALGO[algo], f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    for name in ("config.yaml", "metrics.csv", "learning_curve.png", "eval_episode.gif", "checkpoints/last.pt"):
+        assert (run_dir / name).is_file(), name
+    rows = read_metrics(run_dir)
+    assert {"frames", "train/fps", "train/wall_time", "eval/team_return", "eval/deliveries"} <= set(rows[0])
+    assert float(rows[-1]["frames"]) >= 1280
+    assert any(key.startswith("loss/") for row in rows for key, value in row.items() if value), "no loss logged"
+    payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    assert payload["config"]["algo"]["name"] == algo and payload["frames"] >= 1280
+    assert payload["learner"]["updates"] > 0
+    assert (run_dir / "torchrl_csv").is_dir(), "the TorchRL CSV logger wrote nothing"
+
+
+def test_mistyped_key_names_the_valid_ones(tmp_path):
+    result = train("algo=qmix", "algo.lrr=0.1", f"hydra.run.dir={tmp_path / 'x'}", cwd=tmp_path, check=False)
+    assert result.returncode != 0
+    assert "unknown config key 'algo.lrr'. Did you mean 'algo.lr'?" in result.stderr
+    assert "'eps_anneal_frames'" in result.stderr
+    result = train("algo=ippo", "trian.total_frames=5", cwd=tmp_path, check=False)
+    assert result.returncode != 0 and "Valid keys of '<root>'" in result.stderr and "'train'" in result.stderr
+
+
+@pytest.mark.parametrize("override, message", [
+    ("algo.lr=-1", "algo.lr must be > 0"),
+    ("algo=qmx", "Could not find 'algo/qmx'"),
+    ("algo.frames_per_batch=1000", "must be a multiple of algo.num_envs=512"),
+    ("env.task=tiny-2agg", "Unknown task 'tiny-2agg'. Did you mean 'tiny-2ag'"),
+    ("algo.lr=fast", "Value 'fast' of type 'str' could not be converted to Float"),
+    ("logger.backends=[csv,mlflow]", "logger.backends='mlflow' is not valid"),
+])
+def test_bad_values_fail_at_start(override, message, tmp_path):
+    result = train(override, f"hydra.run.dir={tmp_path / 'x'}", cwd=tmp_path, check=False)
+    assert result.returncode != 0
+    assert message in result.stderr, result.stderr[-2000:]
+    assert not (tmp_path / "x" / "checkpoints").exists()
+
+
+def test_multirun_sweep(tmp_path):
+    sweep = tmp_path / "sweep"
+    train("-m", "algo=iql,ippo", "seed=0,1", *QUICK, "train.total_frames=320", "train.gif=false",
+          *[o for o in SMALL_ALGO["ippo"] if "minibatch" in o], "algo.num_envs=16", "algo.frames_per_batch=320",
+          f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    runs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and (p / "metrics.csv").exists())
+    assert runs == ["iql_tiny-2ag_s0", "iql_tiny-2ag_s1", "ippo_tiny-2ag_s0", "ippo_tiny-2ag_s1"]
+
+
+def test_wandb_offline_run_files(tmp_path):
+    run_dir = tmp_path / "w"
+    train("algo=iql", *QUICK, *SMALL_ALGO["iql"], "logger=wandb", "train.gif=false", f"hydra.run.dir={run_dir}",
+          cwd=tmp_path)
+    offline = list((run_dir / "wandb").glob("offline-run-*"))
+    assert offline and any(offline[0].rglob("*.wandb")), "no offline wandb run was written"
+
+
+def test_eval_cli_and_bad_checkpoints(tmp_path):
+    run_dir = tmp_path / "r"
+    train("algo=vdn", *QUICK, *SMALL_ALGO["vdn"], "train.gif=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    gif = tmp_path / "eval.gif"
+    result = subprocess.run([sys.executable, "-m", "warehouse_marl.evaluate", f"checkpoint={run_dir}", "episodes=3",
+                             f"gif={gif}"], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "eval/team_return=" in result.stdout and gif.is_file()
+
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes((run_dir / "checkpoints" / "last.pt").read_bytes()[:1000])
+    for argument, message in ((f"checkpoint={corrupt}", "not a readable warehouse-marl checkpoint"),
+                              (f"checkpoint={tmp_path / 'missing.pt'}", "no checkpoint at"),
+                              ("checkpont=x", "unknown key 'checkpont'. Did you mean 'checkpoint'?")):
+        result = subprocess.run([sys.executable, "-m", "warehouse_marl.evaluate", argument], capture_output=True,
+                                text=True, timeout=300)
+        assert result.returncode != 0 and message in result.stderr, result.stderr[-2000:]
+        assert "Traceback" not in result.stderr
+
+
+def test_resume_with_another_algorithm_is_refused(tmp_path):
+    run_dir = tmp_path / "r"
+    train("algo=iql", *QUICK, *SMALL_ALGO["iql"], "train.gif=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    result = train("algo=vdn", *QUICK, *SMALL_ALGO["vdn"], "resume=true", f"hydra.run.dir={run_dir}", cwd=tmp_path,
+                   check=False)
+    assert result.returncode != 0
+    assert "does not match this configuration" in result.stderr and "algo.name: checkpoint has 'iql'" in result.stderr
+
+
+def test_resume_after_a_kill(tmp_path):
+    run_dir = tmp_path / "killed"
+    args = ["algo=ippo", "env=easy_corridor", "algo.num_envs=16", "algo.frames_per_batch=640",
+            "algo.minibatch_size=320", "train.total_frames=64000", "train.log_interval=640",
+            "train.checkpoint_interval=1280", "train.eval_interval=1000000", "train.progress_bar=false",
+            "train.gif=false", f"hydra.run.dir={run_dir}"]
+    process = subprocess.Popen([sys.executable, "-m", "warehouse_marl.train", *args], cwd=tmp_path,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    checkpoint = run_dir / "checkpoints" / "last.pt"
+    deadline = time.time() + 300
+    while time.time() < deadline and not (checkpoint.exists() and load_checkpoint(checkpoint)["frames"] >= 3840):
+        time.sleep(0.5)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    saved = load_checkpoint(checkpoint)
+    assert 3840 <= saved["frames"] < 64000, "the run finished before it could be killed"
+    train(*args, "resume=true", cwd=tmp_path)
+    final = load_checkpoint(checkpoint)
+    assert final["frames"] == 64000
+    assert final["learner"]["updates"] > saved["learner"]["updates"]
+    # The optimiser kept its state: Adam's step count continues from the checkpoint's.
+    saved_steps = next(iter(saved["learner"]["optimizer"]["state"].values()))["step"]
+    final_steps = next(iter(final["learner"]["optimizer"]["state"].values()))["step"]
+    assert final_steps > saved_steps
+    frames = [float(row["frames"]) for row in read_metrics(run_dir)]
+    assert frames == sorted(frames) and frames[-1] == 64000, "metrics must continue, not restart"
+    assert len(frames) == len(set(frames)) + 1, "only the final evaluation row shares a frame count"
+
+
+def test_configs_ship_inside_the_wheel(tmp_path):
+    """A non-editable install finds its Hydra configs in the package."""
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+                    str(tmp_path), str(root)], check=True, capture_output=True, timeout=300)
+    wheel = next(tmp_path.glob("warehouse_marl-*.whl"))
+    import zipfile
+
+    site = tmp_path / "site"
+    zipfile.ZipFile(wheel).extractall(site)
+    assert (site / "warehouse_marl" / "conf" / "algo" / "qmix.yaml").is_file()
+    code = ("import sys; sys.argv=['x','algo=qmix','--cfg','job']; import warehouse_marl.train as t; "
+            "assert t.__file__.startswith(sys.path[0]), t.__file__; t.main()")
+    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                            env={**os.environ, "PYTHONPATH": str(site)})
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "eps_anneal_frames: 50000" in result.stdout
+
+
+def test_checkpoints_are_plain_tensors(tmp_path):
+    """weights_only loading: a checkpoint holds tensors and plain containers, nothing pickled."""
+    run_dir = tmp_path / "p"
+    train("algo=masac", *QUICK, *SMALL_ALGO["masac"], "train.gif=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    payload = torch.load(run_dir / "checkpoints" / "last.pt", weights_only=True)
+    assert isinstance(payload["rng"]["torch"], torch.Tensor)

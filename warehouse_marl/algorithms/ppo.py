@@ -1,0 +1,85 @@
+"""IPPO and MAPPO: clipped PPO with shared-parameter categorical actors.
+
+* IPPO: each agent's critic sees only its own observation (``IPPOLoss``).
+* MAPPO: a centralised critic reads the global ``"state"`` grid (``MAPPOLoss``).
+
+Both use TorchRL's ``MultiAgentGAE`` (per-agent rewards, team-level done flags broadcast to the
+agents) and, with an action mask, a ``MaskedCategorical`` actor.
+"""
+
+from __future__ import annotations
+
+from tensordict.nn import TensorDictModule
+from torch.distributions import Categorical
+from torchrl.envs.utils import ExplorationType
+from torchrl.modules import MaskedCategorical, ProbabilisticActor
+from torchrl.objectives import ValueEstimators
+from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
+
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register
+from warehouse_marl.modules import StateCritic, make_agent_network
+
+OBSERVATION = ("agents", "observation")
+ACTION = ("agents", "action")
+LOGITS = ("agents", "logits")
+LOG_PROB = ("agents", "action_log_prob")
+VALUE = ("agents", "state_value")
+
+
+def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = None) -> ProbabilisticActor:
+    """Shared-parameter actor: observation -> logits -> (masked) categorical action + log-prob.
+
+    ``masked_neg_inf`` replaces -inf for masked logits (SAC needs a finite value: 0 * -inf is NaN).
+    """
+    net = make_agent_network(env.obs_shape, env.n_actions, env.n_agents, model.hidden, model.activation,
+                             model.agent_id, device=env.device)
+    module = TensorDictModule(net, in_keys=[OBSERVATION], out_keys=[LOGITS])
+    kwargs = {}
+    if env.action_mask:
+        in_keys, distribution = {"logits": LOGITS, "mask": ("agents", "action_mask")}, MaskedCategorical
+        if masked_neg_inf is not None:
+            kwargs["distribution_kwargs"] = {"neg_inf": masked_neg_inf}
+    else:
+        in_keys, distribution = [LOGITS], Categorical
+    return ProbabilisticActor(module, in_keys=in_keys, out_keys=[ACTION], distribution_class=distribution,
+                              return_log_prob=True, log_prob_key=LOG_PROB,
+                              default_interaction_type=ExplorationType.RANDOM, **kwargs)
+
+
+def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
+    actor = make_categorical_actor(env, model)
+    if centralised:
+        critic_net = StateCritic(env.state_shape, env.n_agents, model.critic_hidden, model.activation, env.device)
+        critic = TensorDictModule(critic_net, in_keys=["state"], out_keys=[VALUE])
+        loss_cls = MAPPOLoss
+    else:
+        critic_net = make_agent_network(env.obs_shape, 1, env.n_agents, model.critic_hidden, model.activation,
+                                        model.agent_id, device=env.device)
+        critic = TensorDictModule(critic_net, in_keys=[OBSERVATION], out_keys=[VALUE])
+        loss_cls = IPPOLoss
+    loss = loss_cls(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coef,
+                    critic_coeff=algo.critic_coef, normalize_advantage=algo.normalize_advantage,
+                    loss_critic_type="smooth_l1")
+    # Per-agent rewards; the root done/terminated are broadcast to the agents by MultiAgentGAE.
+    loss.set_keys(reward=("agents", "reward"), action=ACTION, sample_log_prob=LOG_PROB, value=VALUE,
+                  done="done", terminated="terminated")
+    loss.make_value_estimator(ValueEstimators.MAGAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+    return AlgorithmParts(
+        loss=loss,
+        collection_policy=actor,
+        greedy_policy=actor,
+        off_policy=False,
+        loss_terms=("loss_objective", "loss_critic", "loss_entropy"),
+    )
+
+
+@register("ippo")
+def build_ippo(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """Independent PPO: decentralised actors and critics."""
+    return _build_ppo(env, algo, model, centralised=False)
+
+
+@register("mappo", needs_state=True)
+def build_mappo(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """MAPPO: decentralised actors, a critic conditioned on the global state."""
+    return _build_ppo(env, algo, model, centralised=True)

@@ -1,0 +1,128 @@
+"""GRU agents for QMIX, VDN and IQL (``model=gru``), trained on replayed sequences.
+
+:class:`RecurrentDecompositionLoss` extends the value-decomposition loss to ``[N, L]`` sequences:
+
+* the online and target networks unroll the GRU over each sequence in one fused call, resetting
+  the hidden state at every ``is_init`` (an episode start inside the sequence);
+* the first ``burn_in`` steps only warm the hidden state up (no gradient, no loss), starting from
+  the hidden state stored at collection time (R2D2) or from zeros;
+* the value of a transition's next observation comes from one more GRU step from the hidden state
+  after the current observation, so a truncated episode bootstraps from its own last observation;
+* targets are TD(0) or TD(λ) (TorchRL's vectorised ``td_lambda_return_estimate``), with double Q.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torchrl.data import Unbounded
+from torchrl.envs import InitTracker, TensorDictPrimer
+from torchrl.modules import QValueModule
+from torchrl.objectives.utils import distance_loss
+from torchrl.objectives.value.functional import vec_td_lambda_return_estimate
+
+from warehouse_marl.algorithms.base import EnvInfo
+from warehouse_marl.algorithms.value_decomposition import ACTION, ACTION_VALUE, LOCAL_VALUE, OBSERVATION, \
+    DecompositionLoss
+from warehouse_marl.modules.recurrent import RecurrentQNetwork
+
+HIDDEN = "rnn_hidden"  # at the root: a nested primer key breaks Collector(use_buffers=True)
+
+
+def make_recurrent_q_network(env: EnvInfo, model) -> TensorDictSequential:
+    """Per-step Q network for collection: reads the hidden state and ``is_init``, writes the next one."""
+    net = RecurrentQNetwork(env.obs_shape, env.n_actions, env.n_agents, model.hidden_size, model.agent_id,
+                            device=env.device)
+    mask_key = ("agents", "action_mask") if env.action_mask else None
+    return TensorDictSequential(
+        TensorDictModule(net, in_keys=[OBSERVATION, HIDDEN, "is_init"], out_keys=[ACTION_VALUE, ("next", HIDDEN)]),
+        QValueModule(action_space="categorical", action_value_key=ACTION_VALUE, action_mask_key=mask_key,
+                     out_keys=[ACTION, ACTION_VALUE, LOCAL_VALUE]),
+    )
+
+
+def recurrent_env_transforms(env: EnvInfo, model) -> list:
+    """``is_init`` at every reset, and a zero hidden state to start from."""
+    return [InitTracker(), TensorDictPrimer({HIDDEN: Unbounded(shape=(env.n_agents, model.hidden_size),
+                                                              device=env.device)}, expand_specs=True)]
+
+
+class RecurrentDecompositionLoss(DecompositionLoss):
+    """Sequence loss for GRU agents (QMIX / VDN / IQL mixers), see the module docstring.
+
+    Input ``[N, L]`` sequences with ``("agents", "observation")``, ``"is_init"``, ``"rnn_hidden"``
+    (hidden state before each step), ``("agents", "action")``, the mixer's inputs and their
+    ``"next"`` counterparts, rewards and done flags.
+    """
+
+    def __init__(self, *args, burn_in: int = 0, td_lambda: float = 0.0, stored_hidden: bool = True, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.burn_in, self.td_lambda, self.stored_hidden = burn_in, td_lambda, stored_hidden
+
+    @property
+    def network(self) -> RecurrentQNetwork:
+        return self.local_value_network.module[0].module
+
+    def _unroll(self, td: TensorDictBase, params) -> torch.Tensor:
+        """Hidden states after every step ``[N, L, n, H]``; burn-in steps run without gradient."""
+        obs, is_init = td.get(OBSERVATION), td.get("is_init")
+        hidden0 = td.get(HIDDEN)[:, 0] if self.stored_hidden else torch.zeros_like(td.get(HIDDEN)[:, 0])
+        with params.to_module(self.local_value_network, preserve_module_state=False):
+            if not self.burn_in:
+                return self.network.sequence(obs, is_init, hidden0)[1]
+            with torch.no_grad():
+                warm = self.network.sequence(obs[:, :self.burn_in], is_init[:, :self.burn_in], hidden0)[1]
+            rest = self.network.sequence(obs[:, self.burn_in:], is_init[:, self.burn_in:], warm[:, -1])[1]
+            return torch.cat([warm, rest], dim=1)
+
+    def _next_values(self, td: TensorDictBase, hidden: torch.Tensor, params) -> torch.Tensor:
+        with params.to_module(self.local_value_network, preserve_module_state=False):
+            return self.network.head_from(td.get(("next",) + OBSERVATION), hidden)
+
+    def _mix(self, td: TensorDictBase, chosen: torch.Tensor, params) -> torch.Tensor:
+        td = td.clone(False)
+        td.set(LOCAL_VALUE, chosen)
+        with params.to_module(self.mixer_network, preserve_module_state=False):
+            self.mixer_network(td)
+        return td.get(self.tensor_keys.global_value)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        keys, burn = self.tensor_keys, self.burn_in
+        td = tensordict
+        hidden = self._unroll(td, self.local_value_network_params)
+        with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
+            q = self.network.head(hidden[:, burn:])
+        trained = td[:, burn:]
+        chosen = q.gather(-1, trained.get(keys.action).unsqueeze(-1))
+        prediction = self._mix(trained, chosen, self.mixer_network_params)
+        target = self._targets(td, hidden.detach())
+        return TensorDict({"loss": distance_loss(prediction, target, self.loss_function).mean()}, [])
+
+    @torch.no_grad()
+    def targets(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """TD targets for the steps after burn-in, ``[N, L - burn_in, ...]`` (exposed for tests)."""
+        return self._targets(tensordict, self._unroll(tensordict, self.local_value_network_params))
+
+    @torch.no_grad()
+    def _targets(self, td: TensorDictBase, online_hidden: torch.Tensor) -> torch.Tensor:
+        keys, burn = self.tensor_keys, self.burn_in
+        next_td = td.get("next")[:, burn:]
+        target_hidden = self._unroll(td, self.target_local_value_network_params)[:, burn:]
+        target_q = self._next_values(td[:, burn:], target_hidden, self.target_local_value_network_params)
+        if self.double_q:
+            online_q = self._next_values(td[:, burn:], online_hidden[:, burn:], self.local_value_network_params)
+            mask = next_td.get(("agents", "action_mask"), None)
+            if mask is not None:
+                online_q = online_q.masked_fill(~mask, float("-inf"))
+            greedy = online_q.argmax(-1, keepdim=True)
+        else:
+            greedy = target_q.argmax(-1, keepdim=True)
+        next_value = self._mix(next_td, target_q.gather(-1, greedy), self.target_mixer_network_params)
+        reward = next_td.get(keys.reward)
+        terminated = next_td.get(keys.terminated)
+        if self.td_lambda > 0:
+            done = next_td.get(keys.done)
+            return vec_td_lambda_return_estimate(self.gamma, self.td_lambda, next_value, reward, done, terminated,
+                                                 time_dim=1)
+        return reward + self.gamma * (~terminated).to(reward.dtype) * next_value

@@ -1,0 +1,43 @@
+"""MASAC: discrete soft actor-critic with a centralised critic and automatic entropy tuning.
+
+Decentralised categorical actors (shared weights); a twin per-agent Q-network that also reads the
+global state (TorchRL's ``DiscreteSACLoss`` with two Q-networks and target copies updated by
+``SoftUpdate``); the temperature is learned towards ``target_entropy_weight * log(n_actions)``.
+"""
+
+from __future__ import annotations
+
+from tensordict.nn import TensorDictModule
+from torchrl.objectives import DiscreteSACLoss, SoftUpdate, ValueEstimators
+
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, per_agent_done, register
+from warehouse_marl.algorithms.ppo import make_categorical_actor
+from warehouse_marl.modules import CentralisedQNetwork
+
+ACTION_VALUE = ("agents", "action_value")
+
+
+@register("masac", needs_state=True)
+def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
+    actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
+    q_net = CentralisedQNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,
+                                model.activation, env.device)
+    qvalue = TensorDictModule(q_net, in_keys=[("agents", "observation"), "state"], out_keys=[ACTION_VALUE])
+    loss = DiscreteSACLoss(actor, qvalue, action_space="categorical", num_actions=env.n_actions,
+                           num_qvalue_nets=2, alpha_init=algo.alpha_init,
+                           target_entropy_weight=algo.target_entropy_weight, delay_qvalue=True,
+                           loss_function=algo.loss_function)
+    # Per-agent rewards and per-agent copies of the team done flags.
+    loss.set_keys(action=("agents", "action"), action_value=ACTION_VALUE, reward=("agents", "reward"),
+                  done=("agents", "done"), terminated=("agents", "terminated"))
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=algo.gamma)
+    return AlgorithmParts(
+        loss=loss,
+        collection_policy=actor,
+        greedy_policy=actor,
+        off_policy=True,
+        loss_terms=("loss_actor", "loss_qvalue", "loss_alpha"),
+        prepare=per_agent_done,
+        target_updater=SoftUpdate(loss, tau=algo.target_tau),
+        extra_metrics=lambda: {"alpha": float(loss.log_alpha.exp())},
+    )

@@ -1,0 +1,175 @@
+"""QMIX, VDN and IQL: shared per-agent Q networks trained with ``QMixerLoss``.
+
+The three differ only in the mixer that turns the agents' chosen-action values into the value
+that is regressed onto a TD target:
+
+* QMIX: :class:`~warehouse_marl.modules.MonotonicMixer` on the global state (1- or 2-layer
+  hypernetworks), team reward;
+* VDN: TorchRL's ``VDNMixer`` (a sum), team reward;
+* IQL: no mixing — every agent regresses its own Q-value onto its own reward.
+
+Exploration is TorchRL's ``EGreedyModule`` with a linear schedule; targets come from a target
+network updated by ``HardUpdate`` (every ``target_update_interval`` updates) or ``SoftUpdate``.
+:class:`DecompositionLoss` adds double Q-learning (online argmax, target evaluation) to
+``QMixerLoss``.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import Categorical
+from torchrl.modules import EGreedyModule, QValueModule, VDNMixer
+from torchrl.objectives import HardUpdate, SoftUpdate, ValueEstimators
+from torchrl.objectives.multiagent import QMixerLoss
+from torchrl.objectives.utils import distance_loss
+
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, per_agent_done, register, team_reward
+from warehouse_marl.modules import MonotonicMixer, make_agent_network
+
+OBSERVATION = ("agents", "observation")
+ACTION = ("agents", "action")
+ACTION_VALUE = ("agents", "action_value")
+LOCAL_VALUE = ("agents", "chosen_action_value")
+
+
+class DecompositionLoss(QMixerLoss):
+    """``QMixerLoss`` with an optional double-Q target.
+
+    With ``double_q=True`` the greedy next action comes from the online network and is evaluated
+    by the target network (van Hasselt et al.); with False this is ``QMixerLoss`` unchanged.
+    """
+
+    def __init__(self, *args, double_q: bool = True, gamma: float = 0.99, keys: dict | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.double_q = double_q
+        self.gamma = gamma
+        if keys:  # before the value estimator is built, which checks its keys against the network
+            self.set_keys(**keys)
+        self.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDict:
+        if not self.double_q:
+            return super().forward(tensordict)
+        keys = self.tensor_keys
+        td = tensordict.clone(False)
+        with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
+            self.local_value_network(td)
+        chosen = td.get(keys.action_value).gather(-1, tensordict.get(keys.action).unsqueeze(-1))
+        td.set(keys.local_value, chosen)
+        with self.mixer_network_params.to_module(self.mixer_network, preserve_module_state=False):
+            self.mixer_network(td)
+        prediction = td.get(keys.global_value).squeeze(-1)
+        target = self._double_q_target(tensordict).squeeze(-1)
+        with torch.no_grad():
+            tensordict.set(keys.priority, (prediction - target).pow(2).unsqueeze(-1), inplace=True)
+        return TensorDict({"loss": distance_loss(prediction, target, self.loss_function).mean()}, [])
+
+    @torch.no_grad()
+    def _double_q_target(self, tensordict: TensorDictBase) -> torch.Tensor:
+        keys = self.tensor_keys
+        next_td = tensordict.get("next").clone(False)
+        with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
+            greedy = self.local_value_network(next_td.clone(False)).get(keys.action)
+        with self.target_local_value_network_params.to_module(self.local_value_network,
+                                                              preserve_module_state=False):
+            self.local_value_network(next_td)
+        next_td.set(keys.local_value, next_td.get(keys.action_value).gather(-1, greedy.unsqueeze(-1)))
+        with self.target_mixer_network_params.to_module(self.mixer_network, preserve_module_state=False):
+            self.mixer_network(next_td)
+        next_value = next_td.get(keys.global_value)
+        reward = tensordict.get(("next", keys.reward))
+        not_terminated = (~tensordict.get(("next", keys.terminated))).to(reward.dtype)
+        return reward + self.gamma * not_terminated * next_value
+
+
+def make_q_network(env: EnvInfo, model) -> TensorDictSequential:
+    """Observation -> per-agent action values -> greedy action (masked if the env has a mask)."""
+    net = make_agent_network(env.obs_shape, env.n_actions, env.n_agents, model.hidden, model.activation,
+                             model.agent_id, device=env.device)
+    mask_key = ("agents", "action_mask") if env.action_mask else None
+    return TensorDictSequential(
+        TensorDictModule(net, in_keys=[OBSERVATION], out_keys=[ACTION_VALUE]),
+        QValueModule(action_space="categorical", action_value_key=ACTION_VALUE, action_mask_key=mask_key,
+                     out_keys=[ACTION, ACTION_VALUE, LOCAL_VALUE]),
+    )
+
+
+def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
+    recurrent = model.name == "gru"
+    if recurrent:
+        from warehouse_marl.algorithms.recurrent import make_recurrent_q_network
+
+        q_network = make_recurrent_q_network(env, model)
+    else:
+        q_network = make_q_network(env, model)
+    if mixer == "qmix":
+        mixer_module = TensorDictModule(
+            MonotonicMixer(env.state_shape, env.n_agents, algo.mixing_embed_dim, algo.hypernet_layers,
+                           algo.hypernet_embed, device=env.device),
+            in_keys=[LOCAL_VALUE, "state"], out_keys=["chosen_action_value"])
+    elif mixer == "vdn":
+        mixer_module = TensorDictModule(VDNMixer(n_agents=env.n_agents, device=env.device),
+                                        in_keys=[LOCAL_VALUE], out_keys=["chosen_action_value"])
+    else:  # independent learners: every agent's own value is its own target
+        mixer_module = TensorDictModule(nn.Identity(), in_keys=[LOCAL_VALUE], out_keys=[LOCAL_VALUE])
+    if mixer == "iql":  # per-agent values, rewards and (copied) done flags
+        keys = {"global_value": LOCAL_VALUE, "reward": ("agents", "reward"), "done": ("agents", "done"),
+                "terminated": ("agents", "terminated")}
+        prepare = per_agent_done
+    else:
+        keys, prepare = None, team_reward
+    common = dict(delay_value=True, action_space="categorical", loss_function=algo.loss_function,
+                  double_q=algo.double_q, gamma=algo.gamma, keys=keys)
+    if recurrent:
+        from warehouse_marl.algorithms.recurrent import RecurrentDecompositionLoss, recurrent_env_transforms
+
+        loss = RecurrentDecompositionLoss(q_network, mixer_module, burn_in=algo.burn_in, td_lambda=algo.td_lambda,
+                                          stored_hidden=algo.stored_hidden, **common)
+        extra = {"sequence_replay": (algo.seq_len, algo.sequences_per_update),
+                 "env_transforms": lambda: recurrent_env_transforms(env, model)}
+    else:
+        loss = DecompositionLoss(q_network, mixer_module, **common)
+        extra = {}
+    if algo.target_update == "hard":
+        target_updater = HardUpdate(loss, value_network_update_interval=algo.target_update_interval)
+    elif algo.target_update == "soft":
+        target_updater = SoftUpdate(loss, tau=algo.target_tau)
+    else:
+        raise ValueError(f"target_update must be 'hard' or 'soft', got {algo.target_update!r}")
+    action_spec = Categorical(env.n_actions, shape=(env.n_agents,), dtype=torch.int64, device=env.device)
+    greedy = EGreedyModule(action_spec, eps_init=algo.eps_start, eps_end=algo.eps_end,
+                           annealing_num_steps=max(1, algo.eps_anneal_frames), action_key=ACTION,
+                           action_mask_key=("agents", "action_mask") if env.action_mask else None)
+    return AlgorithmParts(
+        loss=loss,
+        collection_policy=TensorDictSequential(q_network, greedy),
+        greedy_policy=q_network,
+        off_policy=True,
+        loss_terms=("loss",),
+        prepare=prepare,
+        target_updater=target_updater,
+        exploration=greedy,
+        extra_metrics=lambda: {"epsilon": float(greedy.eps)},
+        **extra,
+    )
+
+
+@register("qmix", needs_state=True)
+def build_qmix(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """QMIX: monotonic state-conditioned mixing of the agents' values."""
+    return _build(env, algo, model, "qmix")
+
+
+@register("vdn")
+def build_vdn(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """VDN: the team value is the sum of the agents' values."""
+    return _build(env, algo, model, "vdn")
+
+
+@register("iql")
+def build_iql(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """Independent Q-learning: each agent learns its own Q-function from its own reward."""
+    return _build(env, algo, model, "iql")

@@ -1,0 +1,93 @@
+"""``warehouse-marl-eval checkpoint=PATH``: evaluate a saved policy greedily and write a GIF.
+
+    warehouse-marl-eval checkpoint=outputs/<run>/checkpoints/last.pt
+    warehouse-marl-eval checkpoint=outputs/<run> episodes=100 gif=best.gif device=cpu
+
+Keys: checkpoint (a .pt file or a run directory, required), episodes (default 32), gif (default
+``eval_episode.gif`` next to the checkpoint's run; ``none`` to skip), device, seed.
+"""
+
+from __future__ import annotations
+
+import difflib
+import sys
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+
+VALID_KEYS = ("checkpoint", "episodes", "gif", "device", "seed")
+
+
+def parse_arguments(arguments: list[str]) -> dict[str, str]:
+    values: dict[str, str] = {}
+    for argument in arguments:
+        key, sep, value = argument.partition("=")
+        if not sep:
+            raise ValueError(f"expected key=value arguments, got {argument!r}; valid keys: {list(VALID_KEYS)}")
+        if key not in VALID_KEYS:
+            close = difflib.get_close_matches(key, VALID_KEYS, n=1)
+            hint = f" Did you mean '{close[0]}'?" if close else ""
+            raise ValueError(f"unknown key {key!r}.{hint} Valid keys: {list(VALID_KEYS)}")
+        values[key] = value
+    if "checkpoint" not in values:
+        raise ValueError("checkpoint=PATH is required (a .pt file or a run directory)")
+    return values
+
+
+def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | None = "", device: str | None = None,
+                        seed: int = 12345) -> dict[str, float]:
+    """Rebuild the run's policy from ``checkpoint`` and evaluate it on fresh warehouses."""
+    from warehouse_marl.algorithms import EnvInfo, build_algorithm
+    from warehouse_marl.envs.render import record_episode
+    from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
+    from warehouse_marl.training.config import TrainConfig, algo_schema_for
+    from warehouse_marl.training.episodes import evaluate_greedy
+    from warehouse_marl.training.trainer import make_env
+
+    payload = load_checkpoint(checkpoint)
+    saved = payload["config"]
+    try:
+        schema = OmegaConf.structured(TrainConfig)
+        schema.algo = OmegaConf.structured(algo_schema_for(saved["algo"]["name"]))
+        config = OmegaConf.to_object(OmegaConf.merge(schema, saved))
+    except Exception as error:
+        raise CheckpointError(f"the configuration stored in {checkpoint} is not valid here: {error}") from None
+    if device is not None:
+        config.device = device
+    base_env = make_env(config, episodes, seed=seed)
+    parts = build_algorithm(config.algo.name, EnvInfo.from_env(base_env), config.algo, config.model)
+    env = make_env(config, episodes, seed=seed, transforms=parts.env_transforms)
+    try:
+        parts.loss.load_state_dict(payload["learner"]["loss"])
+    except (RuntimeError, KeyError) as error:
+        raise CheckpointError(f"the weights in {checkpoint} do not fit the {config.algo.name} networks: "
+                              f"{str(error).splitlines()[0]}") from None
+    length = base_env.config.max_steps or 500
+    results = evaluate_greedy(parts.greedy_policy, env, length)
+    if gif is not None and gif.lower() != "none":
+        path = Path(gif) if gif else Path(config.run_dir) / "eval_episode.gif"
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            record_episode(make_env(config, 1, seed=seed + 1, transforms=parts.env_transforms), path,
+                           policy=parts.greedy_policy, max_steps=length)
+        results["gif"] = str(path)
+    return results
+
+
+def main(arguments: list[str] | None = None) -> None:
+    from warehouse_marl.training.checkpoint import CheckpointError
+
+    try:
+        values = parse_arguments(sys.argv[1:] if arguments is None else arguments)
+        results = evaluate_checkpoint(values["checkpoint"], episodes=int(values.get("episodes", 32)),
+                                      gif=values.get("gif", ""), device=values.get("device"),
+                                      seed=int(values.get("seed", 12345)))
+    except (ValueError, CheckpointError) as error:
+        raise SystemExit(f"warehouse-marl-eval: {error}") from None
+    print(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in results.items()))
+
+
+if __name__ == "__main__":
+    main()

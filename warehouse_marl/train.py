@@ -1,0 +1,102 @@
+"""``warehouse-marl-train``: the Hydra training app.
+
+    warehouse-marl-train                                   # IPPO on tiny-2ag, the default run
+    warehouse-marl-train algo=qmix experiment=paper_default
+    warehouse-marl-train -m algo=qmix,ippo seed=0,1,2      # a sweep
+    warehouse-marl-train hydra.run.dir=outputs/my_run resume=true   # continue a killed run
+"""
+
+from __future__ import annotations
+
+import difflib
+import sys
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from warehouse_marl.training.config import register_schemas, to_settings
+
+CONFIG_MODULE = "warehouse_marl.conf"
+register_schemas()
+
+
+@hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config")
+def run(cfg: DictConfig) -> float:
+    from warehouse_marl.training import CheckpointError, Trainer
+
+    try:
+        settings = to_settings(cfg)
+        trainer = Trainer(settings)
+    except (ValueError, CheckpointError) as error:
+        raise SystemExit(f"warehouse-marl-train: {error}") from None
+    final = trainer.run()
+    print(f"{settings.algo.name} on {settings.env.task}: greedy team return {final['eval/team_return']:.2f} "
+          f"(deliveries {final['eval/deliveries']:.2f}) after {trainer.frames:,} frames in "
+          f"{trainer.wall_time / 60:.1f} min; run directory {settings.run_dir}")
+    return final["eval/team_return"]
+
+
+def check_overrides(arguments: list[str]) -> None:
+    """Compose the config with the command line's overrides and explain a mistyped key.
+
+    Hydra's own message for an unknown key does not list the valid ones; this does, with the
+    closest match. Sweeps (``a=1,2``) are checked value by value.
+    """
+    from hydra import compose, initialize_config_module
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import ConfigCompositionException, HydraException
+
+    overrides = [a for a in arguments if "=" in a and not a.startswith("-") and not a.lstrip("+~").startswith("hydra")]
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except HydraException as error:
+        raise SystemExit(f"warehouse-marl-train: cannot parse the overrides: {error}") from None
+    first = [_first_value(o) for o in parsed]
+    variants = [first]
+    for index, override in enumerate(parsed):
+        if override.is_sweep_override():
+            for value in list(override.sweep_string_iterator())[1:]:
+                variants.append(first[:index] + [f"{override.get_key_element()}={value}"] + first[index + 1:])
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        for variant in variants:
+            try:
+                compose(config_name="config", overrides=variant)
+            except ConfigCompositionException as error:
+                raise SystemExit(f"warehouse-marl-train: {_explain(error, variant, compose)}") from None
+
+
+def _first_value(override) -> str:
+    if override.is_sweep_override():
+        return f"{override.get_key_element()}={next(iter(override.sweep_string_iterator()))}"
+    return override.input_line
+
+
+def _explain(error: Exception, overrides: list[str], compose) -> str:
+    message = str(error)
+    cause = str(error.__cause__ or "")
+    for text in (message, cause):
+        if "not in struct" in text or "Could not override" in text:
+            break
+    else:
+        return message
+    key = message.split("'")[1] if "'" in message else ""
+    parent, _, leaf = key.rpartition(".")
+    remaining = [o for o in overrides if not o.split("=")[0].lstrip("+~") == key]
+    try:
+        base = compose(config_name="config", overrides=remaining)
+        node = OmegaConf.select(base, parent) if parent else base
+        valid = sorted(node.keys()) if isinstance(node, DictConfig) else []
+    except Exception:  # the rest of the overrides is broken too: report Hydra's message
+        return message
+    close = difflib.get_close_matches(leaf, valid, n=1)
+    hint = f" Did you mean '{parent + '.' if parent else ''}{close[0]}'?" if close else ""
+    return f"unknown config key '{key}'.{hint} Valid keys of '{parent or '<root>'}': {valid}"
+
+
+def main() -> None:
+    check_overrides(sys.argv[1:])
+    run()
+
+
+if __name__ == "__main__":
+    main()

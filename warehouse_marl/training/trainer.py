@@ -1,0 +1,220 @@
+"""The one training loop: collect, store, update, log, evaluate, checkpoint.
+
+Every algorithm runs through :class:`Trainer`; they differ only in the
+:class:`~warehouse_marl.algorithms.AlgorithmParts` they build and in ``off_policy``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import OmegaConf
+from torchrl.collectors import Collector
+from torchrl.envs import Compose, EnvBase, TransformedEnv
+
+from warehouse_marl.algorithms import EnvInfo, build_algorithm
+from warehouse_marl.algorithms.base import NEEDS_STATE
+from warehouse_marl.envs import RwareEnv
+from warehouse_marl.envs.render import record_episode
+from warehouse_marl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
+from warehouse_marl.training.config import TrainConfig
+from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy
+from warehouse_marl.training.learner import Learner
+from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
+from warehouse_marl.training.replay import compact_dtype
+
+
+def make_env(config: TrainConfig, num_envs: int, seed: int, transforms=lambda: []) -> EnvBase:
+    """The configured warehouse (with the global state only when the algorithm reads it), wrapped
+    in the transforms that ``transforms()`` makes, if any."""
+    env = RwareEnv(config.env.task, num_envs=num_envs, device=config.device, seed=seed,
+                   include_state=config.algo.name in NEEDS_STATE, action_mask=config.env.action_mask,
+                   compile_dynamics=config.env.compile, **dict(config.env.overrides))
+    made = transforms()
+    return TransformedEnv(env, Compose(*made)) if made else env
+
+
+def config_dict(config: TrainConfig) -> dict[str, Any]:
+    return OmegaConf.to_container(OmegaConf.structured(config), resolve=True)
+
+
+class Trainer:
+    """Builds env, algorithm and learner from a :class:`TrainConfig` and runs the loop.
+
+    Files in ``config.run_dir``: ``config.yaml``, ``metrics.csv``, ``checkpoints/last.pt`` (and the
+    latest periodic ones), ``learning_curve.png``, ``eval_episode.gif``, logger folders.
+    """
+
+    def __init__(self, config: TrainConfig):
+        self.config = config
+        self.run_dir = Path(config.run_dir)
+        self.run_dir.mkdir(parents=True, exist_ok=True)
+        torch.manual_seed(config.seed)
+        base_env = make_env(config, config.algo.num_envs, seed=config.seed)
+        self.env_info = EnvInfo.from_env(base_env)
+        self.parts = build_algorithm(config.algo.name, self.env_info, config.algo, config.model)
+        self.base_env = base_env
+        transforms = self.parts.env_transforms()
+        self.env = TransformedEnv(base_env, Compose(*transforms)) if transforms else base_env
+        self.eval_env = make_env(config, config.train.eval_episodes, seed=config.seed + 10_000,
+                                 transforms=self.parts.env_transforms)
+        max_coordinate = max(base_env.layout.height, base_env.layout.width)
+        obs_dtype = compact_dtype(max_coordinate, base_env.config.normalised_coordinates)
+        self.learner = Learner(self.parts, config.algo, obs_dtype, self.env.device)
+        self.tracker = EpisodeTracker(config.algo.num_envs)
+        self.frames = self.batches = 0
+        self.wall_time = 0.0
+        self.episode_length = base_env.config.max_steps or 500
+        self._next_log = config.train.log_interval
+        self._next_eval = config.train.eval_interval
+        self._next_checkpoint = config.train.checkpoint_interval
+        if config.resume:
+            self._resume(config.resume)
+        OmegaConf.save(OmegaConf.structured(config), self.run_dir / "config.yaml")
+
+    # ------------------------------------------------------------------ checkpoints
+    def _checkpoint_path(self) -> Path:
+        return self.run_dir / "checkpoints" / "last.pt"
+
+    def _resume(self, resume: bool | str) -> None:
+        path = self._checkpoint_path() if resume is True else Path(resume)
+        payload = load_checkpoint(path)
+        check_compatible(payload, config_dict(self.config), path)
+        self.learner.load_state_dict(payload["learner"])
+        self.tracker.load_state_dict(payload["tracker"])
+        self.frames, self.batches, self.wall_time = payload["frames"], payload["batches"], payload["wall_time"]
+        torch.set_rng_state(payload["rng"]["torch"])
+        self.base_env._generator.set_state(payload["rng"]["env"])
+        for name in ("_next_log", "_next_eval", "_next_checkpoint"):
+            setattr(self, name, payload["schedule"][name])
+
+    def save(self, periodic: bool = False) -> Path:
+        """Write ``checkpoints/last.pt`` (and ``frames_<n>.pt`` when ``periodic``), atomically."""
+        payload = {
+            "config": config_dict(self.config),
+            "frames": self.frames, "batches": self.batches, "wall_time": self.wall_time,
+            "learner": self.learner.state_dict(),
+            "tracker": self.tracker.state_dict(),
+            "rng": {"torch": torch.get_rng_state(), "env": self.base_env._generator.get_state()},
+            "schedule": {name: getattr(self, name) for name in ("_next_log", "_next_eval", "_next_checkpoint")},
+        }
+        path = save_checkpoint(self._checkpoint_path(), payload)
+        if periodic:
+            save_checkpoint(self.run_dir / "checkpoints" / f"frames_{self.frames:012d}.pt", payload)
+            self._prune_checkpoints()
+        return path
+
+    def _prune_checkpoints(self) -> None:
+        periodic = sorted((self.run_dir / "checkpoints").glob("frames_*.pt"))
+        for old in periodic[:-self.config.train.keep_checkpoints]:
+            old.unlink()
+
+    # ------------------------------------------------------------------ the loop
+    def run(self) -> dict[str, float]:
+        config = self.config
+        remaining = config.train.total_frames - self.frames
+        metrics = RunMetrics(self.run_dir, config.train.total_frames, self.frames,
+                             make_torchrl_loggers(config.logger.backends, self.run_dir, self._exp_name(),
+                                                  config.logger.wandb),
+                             progress_bar=config.train.progress_bar)
+        if self.frames:
+            metrics.table.truncate_after(self.frames)
+        self._started, self._wall_before = time.perf_counter(), self.wall_time
+        try:
+            if remaining > 0:
+                self._loop(metrics, remaining)
+            final = self.evaluate()
+            self._tick()
+            metrics.log({**final, "train/wall_time": self.wall_time}, self.frames)
+            self.save()
+            plot_learning_curve(self.run_dir / "metrics.csv", self.run_dir / "learning_curve.png",
+                                title=f"{config.algo.name} on {config.env.task}")
+            if config.train.gif:
+                self.write_gif(self.run_dir / "eval_episode.gif")
+        finally:
+            metrics.close()
+        return final
+
+    def _loop(self, metrics: RunMetrics, remaining: int) -> None:
+        config = self.config
+        frames_per_batch = config.algo.frames_per_batch
+        collector = Collector(self.env, self.parts.collection_policy, frames_per_batch=frames_per_batch,
+                              total_frames=max(remaining, frames_per_batch), trust_policy=True)
+        returns: list[float] = []
+        deliveries: list[float] = []
+        # fps counts collection and learning only: evaluation and checkpoint time is set aside.
+        window_start, window_frames, window_losses, paused = time.perf_counter(), 0, [], 0.0
+        try:
+            for batch in collector:
+                frames = batch.numel()
+                finished = self.tracker.update(batch)
+                returns += finished["team_return"]
+                deliveries += finished["deliveries"]
+                if self.parts.exploration is not None:
+                    self.parts.exploration.step(frames)
+                losses = self.learner.learn(batch)
+                if losses:
+                    window_losses.append(losses)
+                self.frames += frames
+                self.batches += 1
+                window_frames += frames
+                metrics.advance(frames)
+                self._tick()
+                if self.frames >= self._next_log:
+                    elapsed = time.perf_counter() - window_start - paused
+                    row = {"train/fps": window_frames / max(elapsed, 1e-9), "train/wall_time": self.wall_time,
+                           "train/updates": self.learner.updates, **self.parts.extra_metrics()}
+                    if returns:
+                        row["train/team_return"] = sum(returns) / len(returns)
+                        row["train/deliveries"] = sum(deliveries) / len(deliveries)
+                        row["train/episodes"] = len(returns)
+                    for key in window_losses[-1] if window_losses else {}:
+                        row[f"loss/{key}"] = sum(w[key] for w in window_losses if key in w) / len(window_losses)
+                    metrics.log(row, self.frames)
+                    returns, deliveries, window_losses = [], [], []
+                    window_start, window_frames, paused = time.perf_counter(), 0, 0.0
+                    self._next_log += config.train.log_interval
+                pause_start = time.perf_counter()
+                if self.frames >= self._next_eval and self.frames < config.train.total_frames:
+                    metrics.log(self.evaluate(), self.frames)
+                    self._next_eval += config.train.eval_interval
+                if self.frames >= self._next_checkpoint:
+                    self._next_checkpoint += config.train.checkpoint_interval
+                    self.save(periodic=True)
+                paused += time.perf_counter() - pause_start
+                if self.frames >= config.train.total_frames:
+                    break
+        finally:
+            self._tick()
+            collector.shutdown()
+
+    def _tick(self) -> None:
+        """Wall time of the run so far (including the time before a resume)."""
+        self.wall_time = self._wall_before + time.perf_counter() - self._started
+
+    def _exp_name(self) -> str:
+        return f"{self.config.algo.name}_{self.config.env.task}_s{self.config.seed}"
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self) -> dict[str, float]:
+        return evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.episode_length)
+
+    def write_gif(self, path: Path) -> Path:
+        env = make_env(self.config, 1, seed=self.config.seed + 20_000, transforms=self.parts.env_transforms)
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+            return record_episode(env, path, policy=self.parts.greedy_policy, max_steps=self.episode_length)
+
+
+def settings_summary(config: TrainConfig) -> str:
+    algo = dataclasses.asdict(config.algo)
+    return f"{config.algo.name} on {config.env.task} ({config.algo.num_envs} envs), {config.train.total_frames:,} frames, " \
+           f"lr {algo['lr']}, seed {config.seed}"
+
+
+__all__ = ["CheckpointError", "Trainer", "make_env", "settings_summary"]
