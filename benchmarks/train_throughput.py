@@ -22,6 +22,8 @@ from torchrl.collectors import Collector
 
 from warehouse_marl.training import Trainer, register_schemas, to_settings
 
+register_schemas()
+
 PAPER_RATIO = ["algo.num_envs=50", "algo.frames_per_batch=500", "algo.batch_size=16000", "algo.updates_per_batch=1"]
 OFF_POLICY = ("qmix", "vdn", "iql", "masac")
 

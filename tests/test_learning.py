@@ -20,19 +20,19 @@ register_schemas()
 COMMON = ["env=easy_corridor", "logger=none", "train.progress_bar=false", "train.gif=false",
           "train.eval_episodes=64"]
 # Budgets and settings for a fast learning signal on two CPU cores.
+OFF_POLICY = ["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=256", "algo.updates_per_batch=4",
+              "algo.buffer_size=100000", "algo.lr=1e-3"]
 LEARNING = {
     "ippo": (["algo.num_envs=64", "algo.frames_per_batch=6400", "algo.minibatch_size=3200", "algo.lr=1e-3"],
              400_000, 2.0),
     "mappo": (["algo.num_envs=64", "algo.frames_per_batch=6400", "algo.minibatch_size=3200", "algo.lr=1e-3"],
               400_000, 2.0),
-    "qmix": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.eps_anneal_frames=100000",
-              "algo.target_update_interval=100", "algo.buffer_size=100000", "algo.lr=1e-3"], 200_000, 1.0),
-    "vdn": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.eps_anneal_frames=100000",
-             "algo.target_update_interval=100", "algo.buffer_size=100000", "algo.lr=1e-3"], 200_000, 1.0),
-    "iql": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.eps_anneal_frames=100000",
-             "algo.target_update_interval=100", "algo.buffer_size=100000", "algo.lr=1e-3"], 200_000, 1.0),
-    "masac": (["algo.num_envs=32", "algo.frames_per_batch=320", "algo.batch_size=512", "algo.buffer_size=100000",
-               "algo.lr=1e-3"], 200_000, 1.0),
+    "qmix": (OFF_POLICY + ["algo.eps_anneal_frames=150000", "algo.target_update_interval=200"], 300_000, 1.0),
+    "vdn": (OFF_POLICY + ["algo.eps_anneal_frames=150000", "algo.target_update_interval=200"], 300_000, 1.0),
+    "iql": (OFF_POLICY + ["algo.eps_anneal_frames=150000", "algo.target_update_interval=200"], 400_000, 1.0),
+    "masac": (OFF_POLICY, 300_000, 1.0),
+    "qmix-gru": (OFF_POLICY + ["model=gru", "algo.eps_anneal_frames=150000", "algo.target_update_interval=200",
+                               "algo.seq_len=25", "algo.sequences_per_update=16"], 300_000, 1.0),
 }
 
 
@@ -56,7 +56,7 @@ def test_random_policy_scores_near_zero():
 @pytest.mark.parametrize("algo", sorted(LEARNING))
 def test_algorithm_learns(algo, tmp_path):
     overrides, frames, threshold = LEARNING[algo]
-    trainer = make_trainer(algo, overrides, frames, tmp_path)
+    trainer = make_trainer(algo.split("-")[0], overrides, frames, tmp_path)
     final = trainer.run()
     assert final["eval/team_return"] >= threshold, f"{algo} greedy team return {final['eval/team_return']:.2f}"
 

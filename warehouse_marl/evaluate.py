@@ -13,7 +13,6 @@ import difflib
 import sys
 from pathlib import Path
 
-import torch
 from omegaconf import OmegaConf
 
 VALID_KEYS = ("checkpoint", "episodes", "gif", "device", "seed")
@@ -39,10 +38,9 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
                         seed: int = 12345) -> dict[str, float]:
     """Rebuild the run's policy from ``checkpoint`` and evaluate it on fresh warehouses."""
     from warehouse_marl.algorithms import EnvInfo, build_algorithm
-    from warehouse_marl.envs.render import record_episode
     from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
     from warehouse_marl.training.config import TrainConfig, algo_schema_for
-    from warehouse_marl.training.episodes import evaluate_greedy
+    from warehouse_marl.training.episodes import evaluate_greedy, record_greedy_episode
     from warehouse_marl.training.trainer import make_env
 
     payload = load_checkpoint(checkpoint)
@@ -67,11 +65,8 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
     results = evaluate_greedy(parts.greedy_policy, env, length)
     if gif is not None and gif.lower() != "none":
         path = Path(gif) if gif else Path(config.run_dir) / "eval_episode.gif"
-        from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            record_episode(make_env(config, 1, seed=seed + 1, transforms=parts.env_transforms), path,
-                           policy=parts.greedy_policy, max_steps=length)
+        record_greedy_episode(parts.greedy_policy, make_env(config, 1, seed=seed + 1, transforms=parts.env_transforms),
+                              path, length)
         results["gif"] = str(path)
     return results
 

@@ -8,7 +8,7 @@ frames_per_batch: 640  # 10 steps of 64 warehouses
 buffer_size: 200000
 batch_size: 4096
 updates_per_batch: 1
-alpha_init: 1.0
-target_entropy_weight: 0.5
+alpha_init: 0.05
+target_entropy_weight: 0.2
 target_update: soft
 target_tau: 0.005

@@ -1,7 +1,8 @@
 """IPPO and MAPPO: clipped PPO with shared-parameter categorical actors.
 
 * IPPO: each agent's critic sees only its own observation (``IPPOLoss``).
-* MAPPO: a centralised critic reads the global ``"state"`` grid (``MAPPOLoss``).
+* MAPPO: a centralised critic reads the global ``"state"`` grid with the agent's own observation
+  and id (``MAPPOLoss``).
 
 Both use TorchRL's ``MultiAgentGAE`` (per-agent rewards, team-level done flags broadcast to the
 agents) and, with an action mask, a ``MaskedCategorical`` actor.
@@ -17,7 +18,7 @@ from torchrl.objectives import ValueEstimators
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register
-from warehouse_marl.modules import StateCritic, make_agent_network
+from warehouse_marl.modules import CentralisedAgentNetwork, make_agent_network
 
 OBSERVATION = ("agents", "observation")
 ACTION = ("agents", "action")
@@ -49,8 +50,9 @@ def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = N
 def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
     actor = make_categorical_actor(env, model)
     if centralised:
-        critic_net = StateCritic(env.state_shape, env.n_agents, model.critic_hidden, model.activation, env.device)
-        critic = TensorDictModule(critic_net, in_keys=["state"], out_keys=[VALUE])
+        critic_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, 1, model.critic_hidden,
+                                             model.activation, env.device)
+        critic = TensorDictModule(critic_net, in_keys=[OBSERVATION, "state"], out_keys=[VALUE])
         loss_cls = MAPPOLoss
     else:
         critic_net = make_agent_network(env.obs_shape, 1, env.n_agents, model.critic_hidden, model.activation,

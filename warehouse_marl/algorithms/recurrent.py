@@ -23,8 +23,13 @@ from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import vec_td_lambda_return_estimate
 
 from warehouse_marl.algorithms.base import EnvInfo
-from warehouse_marl.algorithms.value_decomposition import ACTION, ACTION_VALUE, LOCAL_VALUE, OBSERVATION, \
-    DecompositionLoss
+from warehouse_marl.algorithms.value_decomposition import (
+    ACTION,
+    ACTION_VALUE,
+    LOCAL_VALUE,
+    OBSERVATION,
+    DecompositionLoss,
+)
 from warehouse_marl.modules.recurrent import RecurrentQNetwork
 
 HIDDEN = "rnn_hidden"  # at the root: a nested primer key breaks Collector(use_buffers=True)

@@ -12,7 +12,7 @@ from torchrl.objectives import DiscreteSACLoss, SoftUpdate, ValueEstimators
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, per_agent_done, register
 from warehouse_marl.algorithms.ppo import make_categorical_actor
-from warehouse_marl.modules import CentralisedQNetwork
+from warehouse_marl.modules import CentralisedAgentNetwork
 
 ACTION_VALUE = ("agents", "action_value")
 
@@ -20,8 +20,8 @@ ACTION_VALUE = ("agents", "action_value")
 @register("masac", needs_state=True)
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
     actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
-    q_net = CentralisedQNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,
-                                model.activation, env.device)
+    q_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,
+                                    model.activation, env.device)
     qvalue = TensorDictModule(q_net, in_keys=[("agents", "observation"), "state"], out_keys=[ACTION_VALUE])
     loss = DiscreteSACLoss(actor, qvalue, action_space="categorical", num_actions=env.n_actions,
                            num_qvalue_nets=2, alpha_init=algo.alpha_init,
@@ -39,5 +39,5 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         loss_terms=("loss_actor", "loss_qvalue", "loss_alpha"),
         prepare=per_agent_done,
         target_updater=SoftUpdate(loss, tau=algo.target_tau),
-        extra_metrics=lambda: {"alpha": float(loss.log_alpha.exp())},
+        extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
     )

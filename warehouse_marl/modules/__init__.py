@@ -1,15 +1,14 @@
 """Networks for RWARE agents: per-agent encoders, Q/policy networks, mixers and critics."""
 
 from warehouse_marl.modules.agents import AgentIdAppender, ObservationFlattener, make_agent_network
-from warehouse_marl.modules.critics import CentralisedQNetwork, StateCritic, StateEncoder
+from warehouse_marl.modules.critics import CentralisedAgentNetwork, StateEncoder
 from warehouse_marl.modules.mixers import MonotonicMixer
 
 __all__ = [
     "AgentIdAppender",
-    "CentralisedQNetwork",
+    "CentralisedAgentNetwork",
     "MonotonicMixer",
     "ObservationFlattener",
-    "StateCritic",
     "StateEncoder",
     "make_agent_network",
 ]

@@ -6,7 +6,7 @@ multi-agent conventions (``MultiAgentMLP``, ``QValueModule``, ``ProbabilisticAct
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

@@ -7,7 +7,7 @@ QMIX paper and EPyMARL, which the paper we reproduce uses), reading the uint8 st
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

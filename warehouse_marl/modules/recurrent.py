@@ -8,7 +8,7 @@ There is no Python loop over time steps in either.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import torch
 from torch import nn

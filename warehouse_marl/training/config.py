@@ -128,8 +128,10 @@ class ValueDecompositionSettings(OffPolicySettings):
 @dataclass
 class SACSettings(OffPolicySettings):
     name: str = "masac"
-    alpha_init: float = 1.0
-    target_entropy_weight: float = 0.5
+    # RWARE's rewards are sparse and small: a large initial temperature drowns them (the paper's
+    # MASAC "learned nothing" with defaults); these values learn the easy corridor in 300k frames.
+    alpha_init: float = 0.05
+    target_entropy_weight: float = 0.2
     target_update: str = "soft"
     loss_function: str = "smooth_l1"
 

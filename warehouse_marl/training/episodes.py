@@ -7,6 +7,7 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from warehouse_marl.envs import RwareEnv
+from warehouse_marl.envs.render import record_episode
 
 
 class EpisodeTracker:
@@ -60,3 +61,10 @@ def evaluate_greedy(policy, env: RwareEnv, max_steps: int) -> dict[str, float]:
     deliveries = (rollout.get(("next", "stats", "deliveries"))[..., 0] * first_episode).sum(1).float()
     return {"eval/team_return": float(team_return.mean()), "eval/team_return_std": float(team_return.std()),
             "eval/deliveries": float(deliveries.mean())}
+
+
+@torch.no_grad()
+def record_greedy_episode(policy, env: RwareEnv, path, max_steps: int):
+    """Write one episode of the deterministic policy in ``env`` (one warehouse) to ``path`` (GIF/MP4)."""
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        return record_episode(env, path, policy=policy, max_steps=max_steps)

@@ -6,8 +6,9 @@ from __future__ import annotations
 import csv
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 from torchrl.record.loggers import Logger
 from tqdm.auto import tqdm

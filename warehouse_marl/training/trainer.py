@@ -6,7 +6,6 @@ Every algorithm runs through :class:`Trainer`; they differ only in the
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 from typing import Any
@@ -19,10 +18,9 @@ from torchrl.envs import Compose, EnvBase, TransformedEnv
 from warehouse_marl.algorithms import EnvInfo, build_algorithm
 from warehouse_marl.algorithms.base import NEEDS_STATE
 from warehouse_marl.envs import RwareEnv
-from warehouse_marl.envs.render import record_episode
-from warehouse_marl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
+from warehouse_marl.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
 from warehouse_marl.training.config import TrainConfig
-from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy
+from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy, record_greedy_episode
 from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
 from warehouse_marl.training.replay import compact_dtype
@@ -205,16 +203,4 @@ class Trainer:
 
     def write_gif(self, path: Path) -> Path:
         env = make_env(self.config, 1, seed=self.config.seed + 20_000, transforms=self.parts.env_transforms)
-        from torchrl.envs.utils import ExplorationType, set_exploration_type
-
-        with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-            return record_episode(env, path, policy=self.parts.greedy_policy, max_steps=self.episode_length)
-
-
-def settings_summary(config: TrainConfig) -> str:
-    algo = dataclasses.asdict(config.algo)
-    return f"{config.algo.name} on {config.env.task} ({config.algo.num_envs} envs), {config.train.total_frames:,} frames, " \
-           f"lr {algo['lr']}, seed {config.seed}"
-
-
-__all__ = ["CheckpointError", "Trainer", "make_env", "settings_summary"]
+        return record_greedy_episode(self.parts.greedy_policy, env, path, self.episode_length)
