@@ -62,7 +62,8 @@ def test_mistyped_key_names_the_valid_ones(tmp_path):
     assert "unknown config key 'algo.lrr'. Did you mean 'algo.lr'?" in result.stderr
     assert "'eps_anneal_frames'" in result.stderr
     result = train("algo=ippo", "trian.total_frames=5", cwd=tmp_path, check=False)
-    assert result.returncode != 0 and "Valid keys of '<root>'" in result.stderr and "'train'" in result.stderr
+    assert result.returncode != 0 and "Did you mean 'train'?" in result.stderr
+    assert "Valid keys of '<root>'" in result.stderr and "'train'" in result.stderr
 
 
 @pytest.mark.parametrize("override, message", [
@@ -83,10 +84,9 @@ def test_bad_values_fail_at_start(override, message, tmp_path):
 def test_multirun_sweep(tmp_path):
     sweep = tmp_path / "sweep"
     train("-m", "algo=iql,ippo", "seed=0,1", *QUICK, "train.total_frames=320", "train.gif=false",
-          *[o for o in SMALL_ALGO["ippo"] if "minibatch" in o], "algo.num_envs=16", "algo.frames_per_batch=320",
-          f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+          "algo.num_envs=16", "algo.frames_per_batch=320", f"hydra.sweep.dir={sweep}", cwd=tmp_path)
     runs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and (p / "metrics.csv").exists())
-    assert runs == ["iql_tiny-2ag_s0", "iql_tiny-2ag_s1", "ippo_tiny-2ag_s0", "ippo_tiny-2ag_s1"]
+    assert runs == ["ippo_tiny-2ag_s0", "ippo_tiny-2ag_s1", "iql_tiny-2ag_s0", "iql_tiny-2ag_s1"]
 
 
 def test_wandb_offline_run_files(tmp_path):
@@ -158,7 +158,7 @@ def test_resume_after_a_kill(tmp_path):
 def test_configs_ship_inside_the_wheel(tmp_path):
     """A non-editable install finds its Hydra configs in the package."""
     root = Path(__file__).resolve().parents[1]
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w",
                     str(tmp_path), str(root)], check=True, capture_output=True, timeout=300)
     wheel = next(tmp_path.glob("warehouse_marl-*.whl"))
     import zipfile

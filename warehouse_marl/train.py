@@ -12,7 +12,7 @@ import difflib
 import sys
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from warehouse_marl.training.config import register_schemas, to_settings
 
@@ -73,21 +73,23 @@ def _first_value(override) -> str:
 
 def _explain(error: Exception, overrides: list[str], compose) -> str:
     message = str(error)
-    cause = str(error.__cause__ or "")
-    for text in (message, cause):
-        if "not in struct" in text or "Could not override" in text:
-            break
-    else:
-        return message
+    cause = str(error.__cause__ or "").strip()
+    if not ("not in struct" in message + cause or "Could not override" in message):
+        # A type or value problem: Hydra's cause names it (e.g. "could not be converted to Float").
+        return f"{message}: {cause.splitlines()[0]}" if cause else message
     key = message.split("'")[1] if "'" in message else ""
-    parent, _, leaf = key.rpartition(".")
     remaining = [o for o in overrides if not o.split("=")[0].lstrip("+~") == key]
     try:
         base = compose(config_name="config", overrides=remaining)
-        node = OmegaConf.select(base, parent) if parent else base
-        valid = sorted(node.keys()) if isinstance(node, DictConfig) else []
     except Exception:  # the rest of the overrides is broken too: report Hydra's message
         return message
+    # The first component of the key that does not exist is the mistyped one.
+    parts = key.split(".")
+    node, depth = base, 0
+    while depth < len(parts) - 1 and isinstance(node, DictConfig) and parts[depth] in node:
+        node, depth = node[parts[depth]], depth + 1
+    parent, leaf = ".".join(parts[:depth]), parts[depth]
+    valid = sorted(node.keys()) if isinstance(node, DictConfig) else []
     close = difflib.get_close_matches(leaf, valid, n=1)
     hint = f" Did you mean '{parent + '.' if parent else ''}{close[0]}'?" if close else ""
     return f"unknown config key '{key}'.{hint} Valid keys of '{parent or '<root>'}': {valid}"
