@@ -25,6 +25,9 @@ from warehouse_marl.training import Trainer, register_schemas, to_settings
 register_schemas()
 
 PAPER_RATIO = ["algo.num_envs=50", "algo.frames_per_batch=500", "algo.batch_size=16000", "algo.updates_per_batch=1"]
+# Recurrent agents at the paper's ratio: 32 sequences of 500 steps (16,000 steps) per update.
+PAPER_RATIO_GRU = ["model=gru", "algo.num_envs=50", "algo.frames_per_batch=500", "algo.seq_len=500",
+                   "algo.sequences_per_update=32", "algo.updates_per_batch=1"]
 OFF_POLICY = ("qmix", "vdn", "iql", "masac")
 
 
@@ -36,7 +39,10 @@ def measure(algo: str, overrides: list[str], batches: int) -> dict[str, float]:
     algo_cfg = trainer.config.algo
     fpb = algo_cfg.frames_per_batch
     warmup = 3
-    if trainer.parts.off_policy:  # fill the buffer so that every measured batch runs its updates
+    sequences = trainer.parts.sequence_replay
+    if sequences is not None:  # every environment's stream must hold one sequence first
+        warmup += -(-sequences[0] // (fpb // algo_cfg.num_envs))
+    elif trainer.parts.off_policy:  # fill the buffer so that every measured batch runs its updates
         warmup += -(-algo_cfg.batch_size // fpb)
     collector = Collector(trainer.env, trainer.parts.collection_policy, frames_per_batch=fpb,
                           total_frames=fpb * (warmup + batches), trust_policy=True)
@@ -50,10 +56,19 @@ def measure(algo: str, overrides: list[str], batches: int) -> dict[str, float]:
     elapsed = time.perf_counter() - start
     collector.shutdown()
     updates = trainer.learner.updates - updates_before
-    sampled = updates * getattr(algo_cfg, "batch_size", 0) if trainer.parts.off_policy else \
-        updates * algo_cfg.minibatch_size
+    if sequences is not None:
+        sampled = updates * sequences[0] * sequences[1]
+    elif trainer.parts.off_policy:
+        sampled = updates * algo_cfg.batch_size
+    else:
+        sampled = updates * algo_cfg.minibatch_size
     return {"fps": fpb * batches / elapsed, "updates_per_1k_frames": 1000 * updates / (fpb * batches),
             "samples_per_frame": sampled / (fpb * batches), "num_envs": algo_cfg.num_envs, "frames_per_batch": fpb}
+
+
+def _row(algo: str, setting: str, result: dict[str, float]) -> str:
+    return (f"| {algo} | {setting} | {result['num_envs']} | {result['frames_per_batch']} | "
+            f"{result['updates_per_1k_frames']:.2f} | {result['samples_per_frame']:.1f} | {result['fps']:,.0f} |")
 
 
 def main() -> None:
@@ -62,6 +77,7 @@ def main() -> None:
     parser.add_argument("--batches", type=int, default=10)
     parser.add_argument("--paper-ratio", action="store_true", help="off-policy algorithms at the paper's ratio")
     parser.add_argument("--compile", action="store_true", help="env.compile=true")
+    parser.add_argument("--gru", action="store_true", help="also qmix with GRU agents at the paper's ratio")
     args = parser.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, "
           f"torch {torch.__version__}")
@@ -72,9 +88,9 @@ def main() -> None:
         for setting in settings:
             overrides = (PAPER_RATIO if setting == "paper ratio" else []) + (["env.compile=true"] if args.compile else [])
             result = measure(algo, overrides, args.batches)
-            print(f"| {algo} | {setting} | {result['num_envs']} | {result['frames_per_batch']} | "
-                  f"{result['updates_per_1k_frames']:.2f} | {result['samples_per_frame']:.1f} | {result['fps']:,.0f} |",
-                  flush=True)
+            print(_row(algo, setting, result), flush=True)
+    if args.gru:
+        print(_row("qmix + GRU(64)", "paper ratio", measure("qmix", PAPER_RATIO_GRU, args.batches)), flush=True)
 
 
 if __name__ == "__main__":

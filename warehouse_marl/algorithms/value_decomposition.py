@@ -108,7 +108,7 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
     if mixer == "qmix":
         mixer_module = TensorDictModule(
             MonotonicMixer(env.state_shape, env.n_agents, algo.mixing_embed_dim, algo.hypernet_layers,
-                           algo.hypernet_embed, device=env.device),
+                           algo.hypernet_embed, shared_trunk=algo.hypernet_shared_trunk, device=env.device),
             in_keys=[LOCAL_VALUE, "state"], out_keys=["chosen_action_value"])
     elif mixer == "vdn":
         mixer_module = TensorDictModule(VDNMixer(n_agents=env.n_agents, device=env.device),

@@ -34,16 +34,27 @@ class MonotonicMixer(Mixer):
         mixing_embed_dim: width of the mixing layer (32 in QMIX).
         hypernet_layers: 1 (TorchRL's QMixer) or 2 (QMIX paper / EPyMARL).
         hypernet_embed: hidden width of 2-layer hypernetworks (64 in EPyMARL).
+        shared_trunk: with 2-layer hypernetworks, compute their first layer (state -> hypernet_embed)
+            once and share it between the weight, bias and value heads. EPyMARL gives each head its
+            own; sharing cuts the mixer's cost about 4x on large state grids.
 
     Input ``[*B, n, 1]`` chosen-action values and ``[*B, *state_shape]`` state; output ``[*B, 1]``.
     """
 
     def __init__(self, state_shape: Sequence[int], n_agents: int, mixing_embed_dim: int = 32,
-                 hypernet_layers: int = 2, hypernet_embed: int = 64, device: torch.device | str = "cpu"):
+                 hypernet_layers: int = 2, hypernet_embed: int = 64, shared_trunk: bool = False,
+                 device: torch.device | str = "cpu"):
         super().__init__(n_agents=n_agents, needs_state=True, state_shape=torch.Size(state_shape), device=device)
-        self.encoder = StateEncoder(state_shape)
-        state_dim, embed = self.encoder.state_dim, mixing_embed_dim
+        encoder = StateEncoder(state_shape)
+        state_dim, embed = encoder.state_dim, mixing_embed_dim
         self.embed_dim = embed
+        if shared_trunk and hypernet_layers == 2:
+            # The heads below then read the shared embedding: one layer each completes the 2 layers.
+            self.encoder = nn.Sequential(encoder, nn.Linear(state_dim, hypernet_embed, device=device), nn.ReLU())
+            state_dim, hypernet_layers = hypernet_embed, 1
+        else:
+            self.encoder = encoder
+        self.state_dim = state_dim
         self.hyper_w1 = _hypernet(state_dim, embed * n_agents, hypernet_layers, hypernet_embed, device)
         self.hyper_w2 = _hypernet(state_dim, embed, hypernet_layers, hypernet_embed, device)
         self.hyper_b1 = nn.Linear(state_dim, embed, device=device)
@@ -52,7 +63,7 @@ class MonotonicMixer(Mixer):
 
     def mix(self, chosen_action_value: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         batch = chosen_action_value.shape[:-2]
-        s = self.encoder(state).reshape(-1, self.encoder.state_dim)
+        s = self.encoder(state).reshape(-1, self.state_dim)
         q = chosen_action_value.reshape(-1, 1, self.n_agents)
         w1 = self.hyper_w1(s).abs().view(-1, self.n_agents, self.embed_dim)
         hidden = nn.functional.elu(torch.bmm(q, w1) + self.hyper_b1(s).unsqueeze(1))

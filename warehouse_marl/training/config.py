@@ -105,6 +105,7 @@ class ValueDecompositionSettings(OffPolicySettings):
     mixing_embed_dim: int = 32
     hypernet_layers: int = 2
     hypernet_embed: int = 64
+    hypernet_shared_trunk: bool = False  # share the hypernetworks' first layer (faster, not EPyMARL's)
     # Recurrent agents (model=gru): sequences replayed instead of transitions.
     seq_len: int = 64  # steps per replayed sequence (episodes may start inside one)
     sequences_per_update: int = 32
