@@ -192,6 +192,8 @@ class TrainSettings:
         _positive("train", total_frames=self.total_frames, log_interval=self.log_interval,
                   eval_interval=self.eval_interval, eval_episodes=self.eval_episodes,
                   checkpoint_interval=self.checkpoint_interval)
+        if self.keep_checkpoints < 0:
+            raise ValueError(f"train.keep_checkpoints must be >= 0, got {self.keep_checkpoints}")
 
 
 @dataclass

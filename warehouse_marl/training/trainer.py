@@ -108,7 +108,7 @@ class Trainer:
 
     def _prune_checkpoints(self) -> None:
         periodic = sorted((self.run_dir / "checkpoints").glob("frames_*.pt"))
-        for old in periodic[:-self.config.train.keep_checkpoints]:
+        for old in periodic[:max(len(periodic) - self.config.train.keep_checkpoints, 0)]:
             old.unlink()
 
     # ------------------------------------------------------------------ the loop
