@@ -3,6 +3,10 @@ and a markdown table of their final figures.
 
     python benchmarks/plot_results.py outputs/ippo_run outputs/qmix_run --out results.png
     python benchmarks/plot_results.py multirun/2026-12-12/10-00-00/* --out sweep.png   # a -m sweep
+    python benchmarks/plot_results.py runs/a runs/b --labels "50k anneal" "5M anneal" --threshold 3.25
+
+``--threshold`` adds a column: the first evaluated frame count at which the greedy team return
+reached it.
 """
 
 from __future__ import annotations
@@ -21,31 +25,47 @@ def label_of(run_dir: Path) -> str:
     return f"{config.algo.name}{model} s{config.seed}"
 
 
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="run directories (with config.yaml and metrics.csv)")
     parser.add_argument("--out", type=Path, default=Path("results.png"))
     parser.add_argument("--title", default="")
+    parser.add_argument("--labels", nargs="*", help="one legend label per run (default: algorithm, model, seed)")
+    parser.add_argument("--threshold", type=float, help="report the frames at which greedy return first reached it")
     args = parser.parse_args()
+    if args.labels and len(args.labels) != len(args.runs):
+        parser.error(f"--labels got {len(args.labels)} labels for {len(args.runs)} runs")
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, (train_ax, eval_ax) = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
-    print("| run | frames | wall time (min) | final greedy team return | final training return |")
-    print("|---|---|---|---|---|")
-    for run in args.runs:
+    reached = f" | frames to greedy ≥ {args.threshold:g}" if args.threshold is not None else ""
+    print(f"| run | frames | wall time (min) | final greedy team return | best greedy | final training return{reached} |")
+    print("|---|---|---|---|---|---|" + ("---|" if reached else ""))
+    for index, run in enumerate(args.runs):
         rows = MetricsTable(run / "metrics.csv").rows
-        label = label_of(run)
+        label = args.labels[index] if args.labels else label_of(run)
         for ax, key in ((train_ax, "train/team_return"), (eval_ax, "eval/team_return")):
             points = [(row["frames"], row[key]) for row in rows if key in row]
             if points:
                 ax.plot(*zip(*points), label=label, marker="." if ax is eval_ax else None)
-        final_eval = [row["eval/team_return"] for row in rows if "eval/team_return" in row][-1]
-        final_train = [row["train/team_return"] for row in rows if "train/team_return" in row][-1]
-        wall = [row["train/wall_time"] for row in rows if "train/wall_time" in row][-1]
-        print(f"| {label} | {rows[-1]['frames']:,.0f} | {wall / 60:.1f} | {final_eval:.2f} | {final_train:.2f} |")
+        evaluations = [(row["frames"], row["eval/team_return"]) for row in rows if "eval/team_return" in row]
+        train_returns = [row["train/team_return"] for row in rows if "train/team_return" in row]
+        walls = [row["train/wall_time"] for row in rows if "train/wall_time" in row]
+        line = (f"| {label} | {rows[-1]['frames']:,.0f} | {_fmt(walls[-1] / 60 if walls else None, 1)} | "
+                f"{_fmt(evaluations[-1][1] if evaluations else None)} | "
+                f"{_fmt(max(value for _, value in evaluations) if evaluations else None)} | "
+                f"{_fmt(train_returns[-1] if train_returns else None)} |")
+        if reached:
+            first = next((frames for frames, value in evaluations if value >= args.threshold), None)
+            line += f" {first:,.0f} |" if first is not None else " not reached |"
+        print(line)
     for ax, title in ((train_ax, "training episodes"), (eval_ax, "greedy evaluation")):
         ax.set_title(title)
         ax.set_xlabel("environment frames")

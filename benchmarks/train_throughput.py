@@ -25,9 +25,17 @@ from warehouse_marl.training import Trainer, register_schemas, to_settings
 register_schemas()
 
 PAPER_RATIO = ["algo.num_envs=50", "algo.frames_per_batch=500", "algo.batch_size=16000", "algo.updates_per_batch=1"]
-# Recurrent agents at the paper's ratio: 32 sequences of 500 steps (16,000 steps) per update.
-PAPER_RATIO_GRU = ["model=gru", "algo.num_envs=50", "algo.frames_per_batch=500", "algo.seq_len=500",
-                   "algo.sequences_per_update=32", "algo.updates_per_batch=1"]
+# Recurrent agents at the paper's ratio: 16,000 replayed steps (32 episodes' worth) per 500 frames,
+# as 32 whole 500-step windows or as 160 windows of 100 steps (the same work, wider GRU batches).
+GRU = ["model=gru", "algo.num_envs=50", "algo.frames_per_batch=500", "algo.updates_per_batch=1"]
+PAPER_RATIO_GRU = {
+    "paper ratio, 32 x 500-step windows": GRU + ["algo.seq_len=500", "algo.sequences_per_update=32"],
+    "paper ratio, 160 x 100-step windows": GRU + ["algo.seq_len=100", "algo.sequences_per_update=160"],
+    "paper ratio, 160 x 100, shared hypernet trunk": GRU + ["algo.seq_len=100", "algo.sequences_per_update=160",
+                                                           "algo.hypernet_shared_trunk=true"],
+}
+# The setting of the tiny-2ag run in benchmarks/README.md (experiment=qmix_gru_fast).
+FAST_GRU = {"qmix_gru_fast: 128 x 100-step windows per 640 frames": ["experiment=qmix_gru_fast"]}
 OFF_POLICY = ("qmix", "vdn", "iql", "masac")
 
 
@@ -90,7 +98,8 @@ def main() -> None:
             result = measure(algo, overrides, args.batches)
             print(_row(algo, setting, result), flush=True)
     if args.gru:
-        print(_row("qmix + GRU(64)", "paper ratio", measure("qmix", PAPER_RATIO_GRU, args.batches)), flush=True)
+        for setting, overrides in {**PAPER_RATIO_GRU, **FAST_GRU}.items():
+            print(_row("qmix + GRU(64)", setting, measure("qmix", overrides, args.batches)), flush=True)
 
 
 if __name__ == "__main__":

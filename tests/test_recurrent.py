@@ -153,6 +153,20 @@ def test_target_network_resets_at_an_episode_start_inside_a_sequence():
     assert not torch.allclose(targets[1, 4:], targets_changed[1, 4:])
 
 
+def test_next_values_reused_from_the_sequence_equal_an_extra_gru_step():
+    loss = _recurrent_loss(burn_in=2)
+    td = _sequences()
+    td["is_init"][0, 5] = True  # an episode ends at step 4 of sequence 0: its next observation is its own
+    td["next", "done"][0, 4] = True
+    td["next", "agents", "observation"][0, 4] = torch.randn(2, 6)
+    td["is_init"][2, 3] = True
+    td["next", "done"][2, 2] = True
+    td["next", "agents", "observation"][2, 2] = torch.randn(2, 6)
+    reused = loss.targets(td)
+    loss.reuse_next_hidden = False
+    assert torch.allclose(reused, loss.targets(td), atol=1e-6)
+
+
 def test_burn_in_steps_get_no_gradient():
     loss = _recurrent_loss(burn_in=3)
     td = _sequences()

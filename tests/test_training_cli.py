@@ -150,7 +150,9 @@ def test_resume_after_a_kill(tmp_path):
     saved_steps = next(iter(saved["learner"]["optimizer"]["state"].values()))["step"]
     final_steps = next(iter(final["learner"]["optimizer"]["state"].values()))["step"]
     assert final_steps > saved_steps
-    frames = [float(row["frames"]) for row in read_metrics(run_dir)]
+    rows = read_metrics(run_dir)
+    assert all(row["frames"].isdigit() for row in rows), "frame counts stay integers across the resume"
+    frames = [float(row["frames"]) for row in rows]
     assert frames == sorted(frames) and frames[-1] == 64000, "metrics must continue, not restart"
     assert len(frames) == len(set(frames)) + 1, "only the final evaluation row shares a frame count"
 

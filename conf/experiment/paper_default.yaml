@@ -3,12 +3,16 @@
 # episodes, a 5,000-episode buffer, epsilon annealed over 50k steps, 2M steps, lr 5e-4, one
 # update per collected 500-step episode. Our MLP agents learn from transitions, so "episodes"
 # become their transitions: 32 x 500 = 16,000 per update, 5,000 x 500 = 2.5M in the buffer
-# (about 4 GB for tiny-2ag with the state grid). For algo=qmix|vdn|iql.
+# (about 4 GB for tiny-2ag with the state grid). GRU agents (model=gru) replay the same 16,000
+# steps as 160 windows of 100 steps (wider GRU batches than 32 windows of 500, same work).
+# For algo=qmix|vdn|iql.
 algo:
   lr: 5e-4
   num_envs: 50
   frames_per_batch: 500
   batch_size: 16000
+  seq_len: 100
+  sequences_per_update: 160
   buffer_size: 2500000
   updates_per_batch: 1
   eps_start: 1.0

@@ -2,14 +2,18 @@
 # The paper's "optimized" settings: batch 256 episodes, buffer 200,000 episodes, epsilon annealed
 # over 5M steps, 20M steps, lr 5e-4. 200,000 episodes of tiny-2ag are 100M transitions (~170 GB
 # with the state grid), which does not fit in memory: the buffer is capped at 4M transitions
-# (8,000 episodes, ~7 GB). The batch keeps the paper's 256 episodes' worth of transitions
-# (128,000) only with GRU sequence replay (model=gru); with MLP agents it is 32,000 transitions,
-# sampled once per 500 collected frames. For algo=qmix|vdn|iql.
+# (8,000 episodes, ~7 GB). The paper's batch of 256 episodes (128,000 steps per update, per 500
+# collected frames) costs about 2.5 s per update on 2 CPU cores; the preset samples 32,000
+# transitions (MLP) or 320 windows of 100 steps (model=gru), 64 episodes' worth. Set
+# algo.batch_size=128000 / algo.sequences_per_update=1280 for the paper's exact batch.
+# For algo=qmix|vdn|iql.
 algo:
   lr: 5e-4
   num_envs: 50
   frames_per_batch: 500
   batch_size: 32000
+  seq_len: 100
+  sequences_per_update: 320
   buffer_size: 4000000
   updates_per_batch: 1
   eps_start: 1.0

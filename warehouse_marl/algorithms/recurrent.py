@@ -6,8 +6,10 @@
   the hidden state at every ``is_init`` (an episode start inside the sequence);
 * the first ``burn_in`` steps only warm the hidden state up (no gradient, no loss), starting from
   the hidden state stored at collection time (R2D2) or from zeros;
-* the value of a transition's next observation comes from one more GRU step from the hidden state
-  after the current observation, so a truncated episode bootstraps from its own last observation;
+* the value of a transition's next observation comes from the GRU state after the following step
+  of the sequence when that step continues the episode (the same observation), and from one more
+  GRU step otherwise (the window's last step, episode ends), so a truncated episode bootstraps
+  from its own last observation and the common case costs no extra GRU step;
 * targets are TD(0) or TD(λ) (TorchRL's vectorised ``td_lambda_return_estimate``), with double Q.
 """
 
@@ -61,9 +63,12 @@ class RecurrentDecompositionLoss(DecompositionLoss):
     ``"next"`` counterparts, rewards and done flags.
     """
 
-    def __init__(self, *args, burn_in: int = 0, td_lambda: float = 0.0, stored_hidden: bool = True, **kwargs):
+    def __init__(self, *args, burn_in: int = 0, td_lambda: float = 0.0, stored_hidden: bool = True,
+                 reuse_next_hidden: bool = True, **kwargs):
         super().__init__(*args, **kwargs)
         self.burn_in, self.td_lambda, self.stored_hidden = burn_in, td_lambda, stored_hidden
+        # False runs one extra GRU step for every next observation (same result, slower; for tests).
+        self.reuse_next_hidden = reuse_next_hidden
 
     @property
     def network(self) -> RecurrentQNetwork:
@@ -82,8 +87,18 @@ class RecurrentDecompositionLoss(DecompositionLoss):
             return torch.cat([warm, rest], dim=1)
 
     def _next_values(self, td: TensorDictBase, hidden: torch.Tensor, params) -> torch.Tensor:
+        """Q-values of every step's next observation ``[N, L, n, A]`` from the hidden states after each step."""
+        next_obs = td.get(("next",) + OBSERVATION)
         with params.to_module(self.local_value_network, preserve_module_state=False):
-            return self.network.head_from(td.get(("next",) + OBSERVATION), hidden)
+            if not self.reuse_next_hidden:
+                return self.network.head_from(next_obs, hidden)
+            # Step t's next observation is step t+1's observation unless an episode starts at t+1.
+            fresh = torch.ones(hidden.shape[:2], dtype=torch.bool, device=hidden.device)
+            fresh[:, :-1] = td.get("is_init")[:, 1:, 0]
+            where = fresh.nonzero(as_tuple=True)
+            next_hidden = torch.cat([hidden[:, 1:], hidden[:, -1:]], dim=1)
+            next_hidden[where] = self.network.advance(next_obs[where], hidden[where])
+            return self.network.head(next_hidden)
 
     def _mix(self, td: TensorDictBase, chosen: torch.Tensor, params) -> torch.Tensor:
         td = td.clone(False)

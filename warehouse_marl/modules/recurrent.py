@@ -64,8 +64,8 @@ class RecurrentQNetwork(nn.Module):
 
     ``step(obs [*B, n, *obs], hidden [*B, n, H], is_init [*B, 1])`` -> ``(q [*B, n, A], hidden')``;
     ``sequence(obs [N, T, n, *obs], is_init [N, T, 1], hidden0 [N, n, H])`` -> ``(q [N, T, n, A],
-    hidden after each step [N, T, n, H])``; ``head_from(obs, hidden)`` runs one more step from given
-    hidden states (for next observations) -> ``q``.
+    hidden after each step [N, T, n, H])``; ``advance(obs, hidden)`` runs one more step from given
+    hidden states (for next observations) -> ``hidden'``, and ``head_from`` -> its ``q``.
     """
 
     def __init__(self, obs_shape: Sequence[int], n_actions: int, n_agents: int, hidden_size: int = 64,
@@ -89,9 +89,13 @@ class RecurrentQNetwork(nn.Module):
         hidden = self.gru.sequence(self.encoder(obs), is_init, hidden0)
         return self.head(hidden), hidden
 
-    def head_from(self, obs: torch.Tensor, hidden: torch.Tensor) -> torch.Tensor:
+    def advance(self, obs: torch.Tensor, hidden: torch.Tensor) -> torch.Tensor:
+        """One more step from given hidden states ``[*B, n, H]`` (no reset) -> the next hidden states."""
         never_init = torch.zeros(*hidden.shape[:-2], 1, dtype=torch.bool, device=hidden.device)
-        return self.head(self.gru.step(self.encoder(obs), hidden, never_init))
+        return self.gru.step(self.encoder(obs), hidden, never_init)
+
+    def head_from(self, obs: torch.Tensor, hidden: torch.Tensor) -> torch.Tensor:
+        return self.head(self.advance(obs, hidden))
 
     def forward(self, obs: torch.Tensor, hidden: torch.Tensor, is_init: torch.Tensor):
         """One environment step (the collection path): ``(q, hidden')``."""

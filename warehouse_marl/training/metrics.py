@@ -42,6 +42,14 @@ def make_torchrl_loggers(backends: Iterable[str], run_dir: Path, exp_name: str, 
     return loggers
 
 
+def _number(text: str) -> int | float:
+    """A CSV cell back as the number it was written from (counters stay integers)."""
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
 class MetricsTable:
     """One row per log step in ``metrics.csv`` (columns grow as new metrics appear)."""
 
@@ -50,7 +58,7 @@ class MetricsTable:
         self.rows: list[dict[str, float]] = []
         if path.is_file():  # a resumed run continues its table
             with open(path, newline="") as handle:
-                self.rows = [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(handle)]
+                self.rows = [{k: _number(v) for k, v in row.items() if v != ""} for row in csv.DictReader(handle)]
 
     def append(self, row: dict[str, float]) -> None:
         self.rows.append(row)
