@@ -51,12 +51,13 @@ def main() -> None:
     for index, run in enumerate(args.runs):
         rows = MetricsTable(run / "metrics.csv").rows
         label = args.labels[index] if args.labels else label_of(run)
+        series = {key: [(row["frames"], row[key]) for row in rows if key in row]
+                  for key in ("train/team_return", "eval/team_return")}
         for ax, key in ((train_ax, "train/team_return"), (eval_ax, "eval/team_return")):
-            points = [(row["frames"], row[key]) for row in rows if key in row]
-            if points:
-                ax.plot(*zip(*points), label=label, marker="." if ax is eval_ax else None)
-        evaluations = [(row["frames"], row["eval/team_return"]) for row in rows if "eval/team_return" in row]
-        train_returns = [row["train/team_return"] for row in rows if "train/team_return" in row]
+            if series[key]:
+                ax.plot(*zip(*series[key]), label=label, marker="." if ax is eval_ax else None)
+        evaluations = series["eval/team_return"]
+        train_returns = [value for _, value in series["train/team_return"]]
         walls = [row["train/wall_time"] for row in rows if "train/wall_time" in row]
         line = (f"| {label} | {rows[-1]['frames']:,.0f} | {_fmt(walls[-1] / 60 if walls else None, 1)} | "
                 f"{_fmt(evaluations[-1][1] if evaluations else None)} | "
