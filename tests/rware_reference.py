@@ -23,7 +23,7 @@ import torch
 from tensordict import TensorDict
 
 from warehouse_marl.envs import PARAMETER_NAMES, RwareEnv
-from warehouse_marl.envs.types import ImageLayer, ObservationType
+from warehouse_marl.envs.rware.types import ImageLayer, ObservationType
 
 # The reference writes these two layers with [x, y] transposed (and crashes when y >= width);
 # ours are indexed [y, x]. They are checked separately, not against the reference.

@@ -8,7 +8,7 @@ import torch
 from tensordict import TensorDict
 
 from warehouse_marl.envs import RwareEnv, make_config, task_parameters
-from warehouse_marl.envs.types import ObservationType, RewardType
+from warehouse_marl.envs.rware.types import ObservationType, RewardType
 
 
 def step_with(env, actions):

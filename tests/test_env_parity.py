@@ -47,7 +47,7 @@ def test_parity_exercises_episode_ends_and_ties():
 
 def test_parity_harness_detects_a_divergence(monkeypatch):
     """A deliberately wrong rule (loaded agents driving through shelves) must be caught."""
-    from warehouse_marl.envs import dynamics
+    from warehouse_marl.envs.rware import dynamics
 
     original = dynamics.plan_moves
 

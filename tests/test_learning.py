@@ -48,7 +48,8 @@ def make_trainer(algo: str, overrides: list[str], total_frames: int, run_dir, se
 def test_random_policy_scores_near_zero():
     with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
         cfg = compose(config_name="config", overrides=["env=easy_corridor"])
-    env = RwareEnv(cfg.env.task, num_envs=1024, seed=0, **cfg.env.overrides)
+    overrides = {key: value for key, value in cfg.env.overrides.items() if value is not None}
+    env = RwareEnv(cfg.env.task, num_envs=1024, seed=0, **overrides)
     rollout = env.rollout(50, break_when_any_done=False)
     assert rollout["next", "agents", "reward"].sum((1, 2, 3)).mean() < 0.15
 

@@ -55,8 +55,23 @@ def test_parallel_api_with_messages_and_action_masks(observation_type):
         parallel_api_test(env, num_cycles=200)
     _, infos = env.reset(seed=0)
     mask = infos["agent_0"]["action_mask"]
-    assert mask.shape == (5,) and mask.dtype == np.int8
-    np.testing.assert_array_equal(mask, env.torchrl_env.reset()["agents", "action_mask"][0, 0].numpy())
+    # gymnasium's MultiDiscrete wants one mask per sub-space: movement, then each message bit.
+    assert isinstance(mask, tuple) and [m.shape for m in mask] == [(5,), (2,), (2,)]
+    assert all(m.dtype == np.int8 for m in mask) and all(m.all() for m in mask[1:])
+    np.testing.assert_array_equal(mask[0], env.torchrl_env.reset()["agents", "action_mask"][0, 0].numpy())
+    space = env.action_space("agent_0")
+    for _ in range(50):  # sampling with the mask never picks a masked movement
+        action = space.sample(mask=mask)
+        assert mask[0][action[0]] == 1
+
+
+def test_discrete_action_mask_is_one_array():
+    env = RwareParallelEnv("tiny-2ag", seed=0, action_mask=True, max_steps=20)
+    _, infos = env.reset(seed=0)
+    mask = infos["agent_0"]["action_mask"]
+    assert isinstance(mask, np.ndarray) and mask.shape == (5,) and mask.dtype == np.int8
+    for _ in range(50):
+        assert mask[env.action_space("agent_0").sample(mask=mask)] == 1
 
 
 @pytest.mark.parametrize("observation_type", OBSERVATION_TYPES)

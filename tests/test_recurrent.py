@@ -13,6 +13,7 @@ from warehouse_marl.algorithms import EnvInfo, build_algorithm
 from warehouse_marl.modules.recurrent import MultiAgentGRU
 from warehouse_marl.training.config import ModelSettings, ValueDecompositionSettings
 from warehouse_marl.training.learner import Learner
+from warehouse_marl.training.replay import Compactor
 from warehouse_marl.training.sequence_replay import SequenceReplay
 
 
@@ -81,14 +82,16 @@ def train_on_cue_recall(model: str, frames: int = 60_000, seed: int = 0) -> floa
                                       seq_len=10, sequences_per_update=32, gamma=0.9)
     model_cfg = ModelSettings(name=model, hidden=[32, 32], hidden_size=32, agent_id=False)
     parts = build_algorithm("iql", info, algo, model_cfg)
-    learner = Learner(parts, algo, torch.float32, info.device)
 
     def env(num_envs, env_seed):
         transforms = parts.env_transforms()
         base = CueRecallEnv(num_envs, seed=env_seed)
         return TransformedEnv(base, Compose(*transforms)) if transforms else base
 
-    collector = Collector(env(64, seed), parts.collection_policy, frames_per_batch=320, total_frames=frames,
+    train_env = env(64, seed)
+    learner = Learner(parts, algo, Compactor(info, train_env.observation_spec, integer_valued=False), info.device)
+
+    collector = Collector(train_env, parts.collection_policy, frames_per_batch=320, total_frames=frames,
                           trust_policy=True)
     for batch in collector:
         parts.exploration.step(batch.numel())
@@ -191,7 +194,7 @@ def test_fused_sequence_equals_step_by_step():
 
 
 def test_sequence_replay_windows_are_consecutive_and_never_cross_the_write_cursor():
-    replay = SequenceReplay(capacity_steps=12, num_envs=3, obs_dtype=torch.float32,
+    replay = SequenceReplay(capacity_steps=12, num_envs=3, compact=lambda batch: batch.reshape(-1),
                             generator=torch.Generator().manual_seed(0))
     for batch_index in range(5):  # 5 batches of 5 steps into 12 slots: wraps around twice
         step = torch.arange(5) + 5 * batch_index

@@ -11,8 +11,8 @@ import torch
 from PIL import Image
 
 from warehouse_marl.envs import RwareEnv
-from warehouse_marl.envs import render as render_module
-from warehouse_marl.envs.render import (
+from warehouse_marl.envs import video as video_module
+from warehouse_marl.envs.rware.render import (
     AGENT_COLOUR,
     GOAL_COLOUR,
     HEADING_COLOUR,
@@ -23,7 +23,7 @@ from warehouse_marl.envs.render import (
     render_state,
     write_video,
 )
-from warehouse_marl.envs.types import Action, Direction
+from warehouse_marl.envs.rware.types import Action, Direction
 
 CELL = 24
 
@@ -300,7 +300,7 @@ def test_failed_write_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monke
         path.write_bytes(b"GIF89a partial")
         raise OSError("disk full")
 
-    monkeypatch.setattr(render_module, "_write_gif", broken_writer)
+    monkeypatch.setattr(video_module, "_write_gif", broken_writer)
     with pytest.raises(OSError, match="disk full"):
         write_video([frame(30), frame(40)], target)
     assert target.read_bytes() == original

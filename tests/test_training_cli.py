@@ -47,7 +47,8 @@ def test_every_algorithm_through_the_cli(algo, tmp_path):
     for name in ("config.yaml", "metrics.csv", "learning_curve.png", "eval_episode.gif", "checkpoints/last.pt"):
         assert (run_dir / name).is_file(), name
     rows = read_metrics(run_dir)
-    assert {"frames", "train/fps", "train/wall_time", "eval/team_return", "eval/deliveries"} <= set(rows[0])
+    assert {"frames", "train/fps", "train/wall_time", "eval/team_return", "eval/agent_return",
+            "eval/deliveries"} <= set(rows[0])
     assert float(rows[-1]["frames"]) >= 1280
     assert any(key.startswith("loss/") for row in rows for key, value in row.items() if value), "no loss logged"
     payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
@@ -86,7 +87,62 @@ def test_multirun_sweep(tmp_path):
     train("-m", "algo=iql,ippo", "seed=0,1", *QUICK, "train.total_frames=320", "train.gif=false",
           "algo.num_envs=16", "algo.frames_per_batch=320", f"hydra.sweep.dir={sweep}", cwd=tmp_path)
     runs = sorted(p.name for p in sweep.iterdir() if p.is_dir() and (p / "metrics.csv").exists())
-    assert runs == ["ippo_tiny-2ag_s0", "ippo_tiny-2ag_s1", "iql_tiny-2ag_s0", "iql_tiny-2ag_s1"]
+    assert len(runs) == 4 and all(name.split("_")[0] in "0123" for name in runs), runs
+    assert "0_algo=iql,seed=0" in runs and "3_algo=ippo,seed=1" in runs
+
+
+def test_sweep_over_unnamed_keys_keeps_every_run(tmp_path):
+    """Jobs that differ only in keys the old directory name ignored (lr, hidden) each keep their run."""
+    sweep = tmp_path / "sweep"
+    train("-m", "algo=iql", "algo.lr=0.001,0.0005", "model.hidden=[32],[16,16]", *QUICK, "train.total_frames=320",
+          "train.gif=false", "algo.num_envs=16", "algo.frames_per_batch=320", "algo.batch_size=64",
+          f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    runs = sorted(p for p in sweep.iterdir() if p.is_dir())
+    assert len(runs) == 4, [p.name for p in runs]
+    seen = set()
+    for run in runs:
+        assert (run / "metrics.csv").is_file() and (run / "checkpoints" / "last.pt").is_file(), run.name
+        config = load_checkpoint(run / "checkpoints" / "last.pt")["config"]
+        seen.add((config["algo"]["lr"], tuple(config["model"]["hidden"])))
+        assert f"algo.lr={config['algo']['lr']}" in run.name
+    assert seen == {(0.001, (32,)), (0.001, (16, 16)), (0.0005, (32,)), (0.0005, (16, 16))}
+
+
+def test_a_finished_run_is_never_overwritten(tmp_path):
+    run_dir = tmp_path / "r"
+    args = ["algo=iql", *QUICK, *SMALL_ALGO["iql"], "train.gif=false", f"hydra.run.dir={run_dir}"]
+    train(*args, cwd=tmp_path)
+    before = {name: (run_dir / name).read_bytes() for name in ("metrics.csv", "config.yaml", "checkpoints/last.pt")}
+    result = train(*args, "algo.lr=0.01", cwd=tmp_path, check=False)
+    assert result.returncode != 0
+    assert "already holds a run" in result.stderr and "resume=true" in result.stderr, result.stderr[-2000:]
+    assert "Traceback" not in result.stderr
+    for name, content in before.items():
+        assert (run_dir / name).read_bytes() == content, f"{name} was touched"
+
+
+def test_env_config_names_the_run(tmp_path):
+    result = train("algo=iql", *QUICK, *SMALL_ALGO["iql"], "train.gif=false", "hydra.run.dir=runs/x", cwd=tmp_path)
+    assert "iql on easy_corridor (rware tiny-2ag" in result.stdout, result.stdout[-1000:]
+    train("algo=iql", *QUICK, *SMALL_ALGO["iql"], "train.gif=false", cwd=tmp_path)
+    assert len(list((tmp_path / "outputs").glob("*/*_iql_easy_corridor_s0"))) == 1
+
+
+def test_env_overrides_take_every_reference_parameter(tmp_path):
+    """The README's form (no '+') works for every reference parameter; an unknown one names the valid ones."""
+    from warehouse_marl.envs import PARAMETER_NAMES
+
+    run_dir = tmp_path / "short"
+    train("algo=iql", "env=tiny_2ag", "env.overrides.max_steps=100", "env.overrides.request_queue_size=3",
+          *QUICK[1:], *SMALL_ALGO["iql"], "train.gif=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    config = load_checkpoint(run_dir / "checkpoints" / "last.pt")["config"]["env"]["overrides"]
+    assert config["max_steps"] == 100 and config["request_queue_size"] == 3
+    result = train(*[f"env.overrides.{name}=null" for name in PARAMETER_NAMES], "--cfg", "job", cwd=tmp_path)
+    assert result.returncode == 0
+    result = train("env.overrides.max_step=100", cwd=tmp_path, check=False)
+    assert result.returncode != 0
+    assert "Did you mean 'env.overrides.max_steps'?" in result.stderr
+    assert all(f"'{name}'" in result.stderr for name in PARAMETER_NAMES), result.stderr[-2000:]
 
 
 def test_wandb_offline_run_files(tmp_path):

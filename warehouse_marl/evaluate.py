@@ -37,10 +37,12 @@ def parse_arguments(arguments: list[str]) -> dict[str, str]:
 def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | None = "", device: str | None = None,
                         seed: int = 12345) -> dict[str, float]:
     """Rebuild the run's policy from ``checkpoint`` and evaluate it on fresh warehouses."""
-    from warehouse_marl.algorithms import EnvInfo, build_algorithm
+    from warehouse_marl.algorithms import build_algorithm
+    from warehouse_marl.envs.seam import FAMILIES, make_family
+    from warehouse_marl.envs.spec_info import EnvInfo
     from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
     from warehouse_marl.training.config import TrainConfig, algo_schema_for
-    from warehouse_marl.training.episodes import evaluate_greedy, record_greedy_episode
+    from warehouse_marl.training.episodes import evaluate_greedy, record_episode
     from warehouse_marl.training.trainer import make_env
 
     payload = load_checkpoint(checkpoint)
@@ -48,25 +50,32 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
     try:
         schema = OmegaConf.structured(TrainConfig)
         schema.algo = OmegaConf.structured(algo_schema_for(saved["algo"]["name"]))
+        family_name = saved["env"].get("family", "rware")
+        if family_name not in FAMILIES:
+            raise ValueError(f"unknown environment family {family_name!r}; valid choices: {sorted(FAMILIES)}")
+        schema.env = OmegaConf.structured(FAMILIES[family_name].settings_class)
         config = OmegaConf.to_object(OmegaConf.merge(schema, saved))
     except Exception as error:
         raise CheckpointError(f"the configuration stored in {checkpoint} is not valid here: {error}") from None
     if device is not None:
         config.device = device
-    base_env = make_env(config, episodes, seed=seed)
-    parts = build_algorithm(config.algo.name, EnvInfo.from_env(base_env), config.algo, config.model)
-    env = make_env(config, episodes, seed=seed, transforms=parts.env_transforms)
+    family = make_family(config.env)
+    base_env = make_env(config, family, episodes, seed=seed)
+    info = EnvInfo.from_env(base_env, team_reward=family.team_reward)
+    parts = build_algorithm(config.algo.name, info, config.algo, config.model)
+    env = make_env(config, family, episodes, seed=seed, transforms=parts.env_transforms)
     try:
         parts.loss.load_state_dict(payload["learner"]["loss"])
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"the weights in {checkpoint} do not fit the {config.algo.name} networks: "
                               f"{str(error).splitlines()[0]}") from None
-    length = base_env.config.max_steps or 500
-    results = evaluate_greedy(parts.greedy_policy, env, length)
-    if gif is not None and gif.lower() != "none":
+    length = family.episode_length()
+    stats = tuple(name for name in family.stats if ("stats", name) in base_env.observation_spec.keys(True))
+    results = evaluate_greedy(parts.greedy_policy, env, info, length, stats)
+    if gif is not None and gif.lower() != "none" and family.can_render:
         path = Path(gif) if gif else Path(config.run_dir) / "eval_episode.gif"
-        record_greedy_episode(parts.greedy_policy, make_env(config, 1, seed=seed + 1, transforms=parts.env_transforms),
-                              path, length)
+        one = make_env(config, family, 1, seed=seed + 1, transforms=parts.env_transforms)
+        record_episode(one, path, lambda e: family.render(e, 0), parts.greedy_policy, length)
         results["gif"] = str(path)
     return results
 

@@ -9,14 +9,35 @@
 from __future__ import annotations
 
 import difflib
+import hashlib
+import re
 import sys
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from warehouse_marl.training.config import register_schemas, to_settings
 
 CONFIG_MODULE = "warehouse_marl.conf"
+MAX_JOB_DIR = 120
+
+
+def job_dir_name(job_number, overrides) -> str:
+    """A sweep job's directory: ``<job number>_<its overrides>``, safe as one path component.
+
+    The job number makes it unique within the sweep; the overrides make it readable. Characters
+    other than letters, digits and ``._=,+-`` become ``_``; a long name is cut and ends with a hash
+    of the full one, so it stays unique and the same on a rerun.
+    """
+    text = str(overrides or "")
+    safe = re.sub(r"[^A-Za-z0-9._=,+\-]", "_", text)
+    if len(safe) > MAX_JOB_DIR:
+        safe = safe[:MAX_JOB_DIR - 9] + "-" + hashlib.sha1(text.encode()).hexdigest()[:8]
+    return f"{job_number}_{safe}" if safe else str(job_number)
+
+
+if not OmegaConf.has_resolver("job_dir"):
+    OmegaConf.register_new_resolver("job_dir", job_dir_name)
 register_schemas()
 
 
@@ -30,8 +51,9 @@ def run(cfg: DictConfig) -> float:
     except (ValueError, CheckpointError) as error:
         raise SystemExit(f"warehouse-marl-train: {error}") from None
     final = trainer.run()
-    print(f"{settings.algo.name} on {settings.env.task}: greedy team return {final['eval/team_return']:.2f} "
-          f"(deliveries {final['eval/deliveries']:.2f}) after {trainer.frames:,} frames in "
+    stats = "".join(f", {name} {final[f'eval/{name}']:.2f}" for name in trainer.stats[:1])
+    print(f"{settings.algo.name} on {trainer.family.describe()}: greedy team return {final['eval/team_return']:.2f} "
+          f"(mean per agent {final['eval/agent_return']:.2f}{stats}) after {trainer.frames:,} frames in "
           f"{trainer.wall_time / 60:.1f} min; run directory {settings.run_dir}")
     return final["eval/team_return"]
 
@@ -95,8 +117,30 @@ def _explain(error: Exception, overrides: list[str], compose) -> str:
     return f"unknown config key '{key}'.{hint} Valid keys of '{parent or '<root>'}': {valid}"
 
 
+def name_sweep_jobs_by_swept_keys(arguments: list[str]) -> list[str]:
+    """Add an override so that a sweep job's directory names only the keys the sweep varies.
+
+    Hydra's ``override_dirname`` lists every command-line override; the fixed ones (budgets,
+    paths) are the same for every job and only make the names long. The job number in the
+    directory name keeps jobs unique either way.
+    """
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    if not any(a in ("-m", "--multirun") for a in arguments) or any("override_dirname" in a for a in arguments):
+        return arguments
+    overrides = [a for a in arguments if "=" in a and not a.startswith("-") and not a.lstrip("+~").startswith("hydra")]
+    try:
+        parsed = OverridesParser.create().parse_overrides(overrides)
+    except HydraException:
+        return arguments  # check_overrides reports it
+    fixed = sorted({o.get_key_element().lstrip("+~") for o in parsed if not o.is_sweep_override()} | {"resume"})
+    return [*arguments, f"hydra.job.config.override_dirname.exclude_keys=[{','.join(fixed)}]"]
+
+
 def main() -> None:
     check_overrides(sys.argv[1:])
+    sys.argv = [sys.argv[0], *name_sweep_jobs_by_swept_keys(sys.argv[1:])]
     run()
 
 

@@ -1,7 +1,8 @@
 # A small warehouse with short episodes where random play almost never delivers, but a learned
 # policy delivers many times: the learning tests' problem.
 defaults:
-  - env_schema
+  - rware_schema
+name: easy_corridor
 task: tiny-2ag
 overrides:
   layout: |

@@ -1,9 +1,5 @@
 # @package _global_
-# The default run: with algo=ippo on tiny-2ag this takes about 5 minutes on 2 CPU cores. Seed 0
-# reached a greedy team return of 18 with 2 torch threads and 2.75 with 1 (random play: 0.05);
-# IPPO is seed-sensitive here, see benchmarks/README.md.
-train:
-  total_frames: 10_240_000
-  log_interval: 256_000
-  eval_interval: 1_024_000
-  checkpoint_interval: 2_048_000
+# The default run: the schema's defaults (train.total_frames=10.24M, a log row every 256k frames, a
+# greedy evaluation every 1.024M, a checkpoint every 2.048M), after any env x algo tuning in
+# conf/tuning/. With algo=ippo on tiny-2ag this takes about 5 minutes on 2 CPU cores (random
+# play: 0.05); IPPO is seed-sensitive here, see benchmarks/README.md.

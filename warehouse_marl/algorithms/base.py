@@ -13,35 +13,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
-from torchrl.data import Composite
 from torchrl.objectives import LossModule
 
-from warehouse_marl.envs import RwareEnv
-
-
-@dataclass(frozen=True)
-class EnvInfo:
-    """The facts about the environment that networks are sized from."""
-
-    n_agents: int
-    n_actions: int
-    obs_shape: tuple[int, ...]  # one agent's observation
-    state_shape: tuple[int, ...] | None  # the global "state" grid, if the env emits it
-    action_mask: bool
-    device: torch.device
-
-    @classmethod
-    def from_env(cls, env: RwareEnv) -> EnvInfo:
-        obs_spec = env.observation_spec["agents", "observation"]
-        if isinstance(obs_spec, Composite):
-            raise ValueError("training needs tensor observations: use observation_type 'flattened' or 'image' "
-                             f"(got {env.config.observation_type.name.lower()})")
-        state_shape = tuple(env.observation_spec["state"].shape[1:]) if env.include_state else None
-        return cls(n_agents=env.n_agents, n_actions=5, obs_shape=tuple(obs_spec.shape[2:]), state_shape=state_shape,
-                   action_mask=env.emit_action_mask, device=env.device)
+from warehouse_marl.envs.spec_info import EnvInfo
 
 
 @dataclass
@@ -101,20 +77,38 @@ def build_algorithm(name: str, env_info: EnvInfo, algo_cfg: Any, model_cfg: Any)
     if name not in ALGORITHMS:
         raise ValueError(f"Unknown algorithm {name!r}; valid choices: {sorted(ALGORITHMS)}")
     if name in NEEDS_STATE and env_info.state_shape is None:
-        raise ValueError(f"{name} needs the global 'state' (set env.include_state=true)")
+        raise ValueError(f"{name} needs a global 'state', and this environment has none: set env.state=concat to "
+                         f"give it the agents' observations concatenated (EPyMARL's state), or use an algorithm "
+                         f"without a centralised part ({sorted(set(ALGORITHMS) - NEEDS_STATE)})")
     return ALGORITHMS[name](env_info, algo_cfg, model_cfg)
 
 
-def team_reward(batch: TensorDictBase) -> TensorDictBase:
-    """Adds the team reward ``("next", "reward")`` = sum of the agents' rewards, ``[*B, 1]``."""
-    batch.set(("next", "reward"), batch.get(("next", "agents", "reward")).sum(-2))
-    return batch
+def team_reward_step(env: EnvInfo) -> Callable[[TensorDictBase], TensorDictBase]:
+    """A ``prepare`` step adding the team reward ``("next", "reward")`` ``[*B, 1]`` (the env family's
+    reduction of the agents' rewards: their sum, or one copy of a shared reward)."""
+    reward_key = ("next",) + env.keys.reward
+
+    def add_team_reward(batch: TensorDictBase) -> TensorDictBase:
+        batch.set(("next", "reward"), env.team_reward(batch.get(reward_key)))
+        return batch
+
+    return add_team_reward
 
 
-def per_agent_done(batch: TensorDictBase) -> TensorDictBase:
-    """Copies the root ``done``/``terminated`` to every agent, ``[*B, n, 1]`` (for per-agent TD targets)."""
-    n = batch.get(("next", "agents", "reward")).shape[-2]
-    for key in ("done", "terminated"):
-        value = batch.get(("next", key))
-        batch.set(("next", "agents", key), value.unsqueeze(-2).expand(*value.shape[:-1], n, 1))
-    return batch
+def per_agent_done_step(env: EnvInfo) -> Callable[[TensorDictBase], TensorDictBase]:
+    """A ``prepare`` step giving every agent ``(group, "done" | "terminated")`` ``[*B, n, 1]``.
+
+    Envs with per-agent flags keep their own; otherwise the root flags are copied to every agent
+    (for per-agent TD targets).
+    """
+    if env.per_agent_done:
+        return lambda batch: batch
+    keys = env.keys
+
+    def copy_root_done(batch: TensorDictBase) -> TensorDictBase:
+        for name, key in (("done", keys.done), ("terminated", keys.terminated)):
+            value = batch.get(("next", name))
+            batch.set(("next",) + key, value.unsqueeze(-2).expand(*value.shape[:-1], env.n_agents, 1))
+        return batch
+
+    return copy_root_done

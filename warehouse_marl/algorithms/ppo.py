@@ -18,13 +18,8 @@ from torchrl.objectives import ValueEstimators
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register
+from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, make_agent_network
-
-OBSERVATION = ("agents", "observation")
-ACTION = ("agents", "action")
-LOGITS = ("agents", "logits")
-LOG_PROB = ("agents", "action_log_prob")
-VALUE = ("agents", "state_value")
 
 
 def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = None) -> ProbabilisticActor:
@@ -32,39 +27,43 @@ def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = N
 
     ``masked_neg_inf`` replaces -inf for masked logits (SAC needs a finite value: 0 * -inf is NaN).
     """
+    keys = env.keys
     net = make_agent_network(env.obs_shape, env.n_actions, env.n_agents, model.hidden, model.activation,
                              model.agent_id, device=env.device)
-    module = TensorDictModule(net, in_keys=[OBSERVATION], out_keys=[LOGITS])
+    module = TensorDictModule(net, in_keys=[keys.observation], out_keys=[keys.logits])
     kwargs = {}
     if env.action_mask:
-        in_keys, distribution = {"logits": LOGITS, "mask": ("agents", "action_mask")}, MaskedCategorical
+        in_keys, distribution = {"logits": keys.logits, "mask": keys.action_mask}, MaskedCategorical
         if masked_neg_inf is not None:
             kwargs["distribution_kwargs"] = {"neg_inf": masked_neg_inf}
     else:
-        in_keys, distribution = [LOGITS], Categorical
-    return ProbabilisticActor(module, in_keys=in_keys, out_keys=[ACTION], distribution_class=distribution,
-                              return_log_prob=True, log_prob_key=LOG_PROB,
+        in_keys, distribution = [keys.logits], Categorical
+    return ProbabilisticActor(module, in_keys=in_keys, out_keys=[keys.action], distribution_class=distribution,
+                              return_log_prob=True, log_prob_key=keys.log_prob,
                               default_interaction_type=ExplorationType.RANDOM, **kwargs)
 
 
 def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
+    keys = env.keys
     actor = make_categorical_actor(env, model)
     if centralised:
         critic_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, 1, model.critic_hidden,
                                              model.activation, env.device)
-        critic = TensorDictModule(critic_net, in_keys=[OBSERVATION, "state"], out_keys=[VALUE])
+        critic = TensorDictModule(critic_net, in_keys=[keys.observation, STATE], out_keys=[keys.state_value])
         loss_cls = MAPPOLoss
     else:
         critic_net = make_agent_network(env.obs_shape, 1, env.n_agents, model.critic_hidden, model.activation,
                                         model.agent_id, device=env.device)
-        critic = TensorDictModule(critic_net, in_keys=[OBSERVATION], out_keys=[VALUE])
+        critic = TensorDictModule(critic_net, in_keys=[keys.observation], out_keys=[keys.state_value])
         loss_cls = IPPOLoss
     loss = loss_cls(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coef,
                     critic_coeff=algo.critic_coef, normalize_advantage=algo.normalize_advantage,
                     loss_critic_type="smooth_l1")
-    # Per-agent rewards; the root done/terminated are broadcast to the agents by MultiAgentGAE.
-    loss.set_keys(reward=("agents", "reward"), action=ACTION, sample_log_prob=LOG_PROB, value=VALUE,
-                  done="done", terminated="terminated")
+    # Per-agent rewards; per-agent done flags where the env has them, else the root ones, which
+    # MultiAgentGAE broadcasts to the agents.
+    done, terminated = (keys.done, keys.terminated) if env.per_agent_done else ("done", "terminated")
+    loss.set_keys(reward=keys.reward, action=keys.action, sample_log_prob=keys.log_prob, value=keys.state_value,
+                  done=done, terminated=terminated)
     loss.make_value_estimator(ValueEstimators.MAGAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
     return AlgorithmParts(
         loss=loss,

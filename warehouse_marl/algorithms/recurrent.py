@@ -25,13 +25,7 @@ from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import vec_td_lambda_return_estimate
 
 from warehouse_marl.algorithms.base import EnvInfo
-from warehouse_marl.algorithms.value_decomposition import (
-    ACTION,
-    ACTION_VALUE,
-    LOCAL_VALUE,
-    OBSERVATION,
-    DecompositionLoss,
-)
+from warehouse_marl.algorithms.value_decomposition import DecompositionLoss
 from warehouse_marl.modules.recurrent import RecurrentQNetwork
 
 HIDDEN = "rnn_hidden"  # at the root: a nested primer key breaks Collector(use_buffers=True)
@@ -39,13 +33,15 @@ HIDDEN = "rnn_hidden"  # at the root: a nested primer key breaks Collector(use_b
 
 def make_recurrent_q_network(env: EnvInfo, model) -> TensorDictSequential:
     """Per-step Q network for collection: reads the hidden state and ``is_init``, writes the next one."""
+    keys = env.keys
     net = RecurrentQNetwork(env.obs_shape, env.n_actions, env.n_agents, model.hidden_size, model.agent_id,
                             device=env.device)
-    mask_key = ("agents", "action_mask") if env.action_mask else None
+    mask_key = keys.action_mask if env.action_mask else None
     return TensorDictSequential(
-        TensorDictModule(net, in_keys=[OBSERVATION, HIDDEN, "is_init"], out_keys=[ACTION_VALUE, ("next", HIDDEN)]),
-        QValueModule(action_space="categorical", action_value_key=ACTION_VALUE, action_mask_key=mask_key,
-                     out_keys=[ACTION, ACTION_VALUE, LOCAL_VALUE]),
+        TensorDictModule(net, in_keys=[keys.observation, HIDDEN, "is_init"],
+                         out_keys=[keys.action_value, ("next", HIDDEN)]),
+        QValueModule(action_space="categorical", action_value_key=keys.action_value, action_mask_key=mask_key,
+                     out_keys=[keys.action, keys.action_value, keys.chosen_action_value]),
     )
 
 
@@ -63,9 +59,10 @@ class RecurrentDecompositionLoss(DecompositionLoss):
     ``"next"`` counterparts, rewards and done flags.
     """
 
-    def __init__(self, *args, burn_in: int = 0, td_lambda: float = 0.0, stored_hidden: bool = True,
-                 reuse_next_hidden: bool = True, **kwargs):
+    def __init__(self, *args, env_info: EnvInfo, burn_in: int = 0, td_lambda: float = 0.0,
+                 stored_hidden: bool = True, reuse_next_hidden: bool = True, **kwargs):
         super().__init__(*args, **kwargs)
+        self.env_keys = env_info.keys
         self.burn_in, self.td_lambda, self.stored_hidden = burn_in, td_lambda, stored_hidden
         # False runs one extra GRU step for every next observation (same result, slower; for tests).
         self.reuse_next_hidden = reuse_next_hidden
@@ -76,7 +73,7 @@ class RecurrentDecompositionLoss(DecompositionLoss):
 
     def _unroll(self, td: TensorDictBase, params) -> torch.Tensor:
         """Hidden states after every step ``[N, L, n, H]``; burn-in steps run without gradient."""
-        obs, is_init = td.get(OBSERVATION), td.get("is_init")
+        obs, is_init = td.get(self.env_keys.observation), td.get("is_init")
         hidden0 = td.get(HIDDEN)[:, 0] if self.stored_hidden else torch.zeros_like(td.get(HIDDEN)[:, 0])
         with params.to_module(self.local_value_network, preserve_module_state=False):
             if not self.burn_in:
@@ -88,7 +85,7 @@ class RecurrentDecompositionLoss(DecompositionLoss):
 
     def _next_values(self, td: TensorDictBase, hidden: torch.Tensor, params) -> torch.Tensor:
         """Q-values of every step's next observation ``[N, L, n, A]`` from the hidden states after each step."""
-        next_obs = td.get(("next",) + OBSERVATION)
+        next_obs = td.get(("next",) + self.env_keys.observation)
         with params.to_module(self.local_value_network, preserve_module_state=False):
             if not self.reuse_next_hidden:
                 return self.network.head_from(next_obs, hidden)
@@ -102,7 +99,7 @@ class RecurrentDecompositionLoss(DecompositionLoss):
 
     def _mix(self, td: TensorDictBase, chosen: torch.Tensor, params) -> torch.Tensor:
         td = td.clone(False)
-        td.set(LOCAL_VALUE, chosen)
+        td.set(self.tensor_keys.local_value, chosen)
         with params.to_module(self.mixer_network, preserve_module_state=False):
             self.mixer_network(td)
         return td.get(self.tensor_keys.global_value)
@@ -132,7 +129,7 @@ class RecurrentDecompositionLoss(DecompositionLoss):
         target_q = self._next_values(td[:, burn:], target_hidden, self.target_local_value_network_params)
         if self.double_q:
             online_q = self._next_values(td[:, burn:], online_hidden[:, burn:], self.local_value_network_params)
-            mask = next_td.get(("agents", "action_mask"), None)
+            mask = next_td.get(self.env_keys.action_mask, None)
             if mask is not None:
                 online_q = online_q.masked_fill(~mask, float("-inf"))
             greedy = online_q.argmax(-1, keepdim=True)

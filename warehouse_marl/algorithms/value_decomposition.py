@@ -26,13 +26,15 @@ from torchrl.objectives import HardUpdate, SoftUpdate, ValueEstimators
 from torchrl.objectives.multiagent import QMixerLoss
 from torchrl.objectives.utils import distance_loss
 
-from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, per_agent_done, register, team_reward
+from warehouse_marl.algorithms.base import (
+    AlgorithmParts,
+    EnvInfo,
+    per_agent_done_step,
+    register,
+    team_reward_step,
+)
+from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import MonotonicMixer, make_agent_network
-
-OBSERVATION = ("agents", "observation")
-ACTION = ("agents", "action")
-ACTION_VALUE = ("agents", "action_value")
-LOCAL_VALUE = ("agents", "chosen_action_value")
 
 
 class DecompositionLoss(QMixerLoss):
@@ -87,17 +89,20 @@ class DecompositionLoss(QMixerLoss):
 
 def make_q_network(env: EnvInfo, model) -> TensorDictSequential:
     """Observation -> per-agent action values -> greedy action (masked if the env has a mask)."""
+    keys = env.keys
     net = make_agent_network(env.obs_shape, env.n_actions, env.n_agents, model.hidden, model.activation,
                              model.agent_id, device=env.device)
-    mask_key = ("agents", "action_mask") if env.action_mask else None
+    mask_key = keys.action_mask if env.action_mask else None
     return TensorDictSequential(
-        TensorDictModule(net, in_keys=[OBSERVATION], out_keys=[ACTION_VALUE]),
-        QValueModule(action_space="categorical", action_value_key=ACTION_VALUE, action_mask_key=mask_key,
-                     out_keys=[ACTION, ACTION_VALUE, LOCAL_VALUE]),
+        TensorDictModule(net, in_keys=[keys.observation], out_keys=[keys.action_value]),
+        QValueModule(action_space="categorical", action_value_key=keys.action_value, action_mask_key=mask_key,
+                     out_keys=[keys.action, keys.action_value, keys.chosen_action_value]),
     )
 
 
 def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
+    keys = env.keys
+    local_value = keys.chosen_action_value
     recurrent = model.name == "gru"
     if recurrent:
         from warehouse_marl.algorithms.recurrent import make_recurrent_q_network
@@ -109,25 +114,25 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
         mixer_module = TensorDictModule(
             MonotonicMixer(env.state_shape, env.n_agents, algo.mixing_embed_dim, algo.hypernet_layers,
                            algo.hypernet_embed, shared_trunk=algo.hypernet_shared_trunk, device=env.device),
-            in_keys=[LOCAL_VALUE, "state"], out_keys=["chosen_action_value"])
+            in_keys=[local_value, STATE], out_keys=["chosen_action_value"])
     elif mixer == "vdn":
         mixer_module = TensorDictModule(VDNMixer(n_agents=env.n_agents, device=env.device),
-                                        in_keys=[LOCAL_VALUE], out_keys=["chosen_action_value"])
+                                        in_keys=[local_value], out_keys=["chosen_action_value"])
     else:  # independent learners: every agent's own value is its own target
-        mixer_module = TensorDictModule(nn.Identity(), in_keys=[LOCAL_VALUE], out_keys=[LOCAL_VALUE])
-    if mixer == "iql":  # per-agent values, rewards and (copied) done flags
-        keys = {"global_value": LOCAL_VALUE, "reward": ("agents", "reward"), "done": ("agents", "done"),
-                "terminated": ("agents", "terminated")}
-        prepare = per_agent_done
+        mixer_module = TensorDictModule(nn.Identity(), in_keys=[local_value], out_keys=[local_value])
+    loss_keys = {"action": keys.action, "action_value": keys.action_value, "local_value": local_value}
+    if mixer == "iql":  # per-agent values, rewards and done flags
+        loss_keys.update(global_value=local_value, reward=keys.reward, done=keys.done, terminated=keys.terminated)
+        prepare = per_agent_done_step(env)
     else:
-        keys, prepare = None, team_reward
+        prepare = team_reward_step(env)
     common = dict(delay_value=True, action_space="categorical", loss_function=algo.loss_function,
-                  double_q=algo.double_q, gamma=algo.gamma, keys=keys)
+                  double_q=algo.double_q, gamma=algo.gamma, keys=loss_keys)
     if recurrent:
         from warehouse_marl.algorithms.recurrent import RecurrentDecompositionLoss, recurrent_env_transforms
 
         loss = RecurrentDecompositionLoss(q_network, mixer_module, burn_in=algo.burn_in, td_lambda=algo.td_lambda,
-                                          stored_hidden=algo.stored_hidden, **common)
+                                          stored_hidden=algo.stored_hidden, env_info=env, **common)
         extra = {"sequence_replay": (algo.seq_len, algo.sequences_per_update),
                  "env_transforms": lambda: recurrent_env_transforms(env, model)}
     else:
@@ -141,8 +146,8 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
         raise ValueError(f"target_update must be 'hard' or 'soft', got {algo.target_update!r}")
     action_spec = Categorical(env.n_actions, shape=(env.n_agents,), dtype=torch.int64, device=env.device)
     greedy = EGreedyModule(action_spec, eps_init=algo.eps_start, eps_end=algo.eps_end,
-                           annealing_num_steps=max(1, algo.eps_anneal_frames), action_key=ACTION,
-                           action_mask_key=("agents", "action_mask") if env.action_mask else None)
+                           annealing_num_steps=max(1, algo.eps_anneal_frames), action_key=keys.action,
+                           action_mask_key=keys.action_mask if env.action_mask else None)
     return AlgorithmParts(
         loss=loss,
         collection_policy=TensorDictSequential(q_network, greedy),

@@ -1,17 +1,38 @@
-"""The Robotic Warehouse (RWARE) as batched tensors: dynamics, TorchRL env, PettingZoo adapter."""
+"""Environments: RWARE (``envs.rware``), adapters for MPE (``envs.mpe``) and VMAS (``envs.vmas``), and
+the seam the trainer reaches them through (``envs.seam``, ``envs.spec_info``, ``envs.keys``).
 
-from warehouse_marl.envs.config import PARAMETER_NAMES, WarehouseConfig, make_config
-from warehouse_marl.envs.layout import Layout
-from warehouse_marl.envs.pettingzoo_env import RwareParallelEnv
-from warehouse_marl.envs.rware_env import RwareEnv
-from warehouse_marl.envs.tasks import task_parameters
-from warehouse_marl.envs.types import Action, Direction, ImageLayer, ObservationType, RewardType
+Importing this package needs only torch, torchrl and tensordict: the PettingZoo adapter, mpe2 and
+vmas are imported when first used.
+"""
+
+from warehouse_marl.envs.keys import MultiAgentKeys
+from warehouse_marl.envs.rware import (
+    PARAMETER_NAMES,
+    Action,
+    Direction,
+    ImageLayer,
+    Layout,
+    ObservationType,
+    RewardType,
+    RwareEnv,
+    WarehouseConfig,
+    make_config,
+    task_parameters,
+)
+from warehouse_marl.envs.seam import FAMILIES, EnvFamily, EnvSettings, make_family, register_family
+from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo
 
 __all__ = [
     "Action",
+    "ConcatAgentObservations",
     "Direction",
+    "EnvFamily",
+    "EnvInfo",
+    "EnvSettings",
+    "FAMILIES",
     "ImageLayer",
     "Layout",
+    "MultiAgentKeys",
     "ObservationType",
     "PARAMETER_NAMES",
     "RewardType",
@@ -19,5 +40,15 @@ __all__ = [
     "RwareParallelEnv",
     "WarehouseConfig",
     "make_config",
+    "make_family",
+    "register_family",
     "task_parameters",
 ]
+
+
+def __getattr__(name: str):
+    if name == "RwareParallelEnv":  # needs pettingzoo + gymnasium: loaded on first use
+        from warehouse_marl.envs.rware.pettingzoo_env import RwareParallelEnv
+
+        return RwareParallelEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -57,7 +57,8 @@ def check_compatible(payload: dict[str, Any], config: dict[str, Any], path: str 
     """Raise if the checkpoint was trained with another algorithm, model or environment shape."""
     saved = payload.get("config", {})
     problems = []
-    for section, keys in (("algo", ("name",)), ("env", ("task", "overrides", "action_mask")), ("model", None)):
+    for section, keys in (("algo", ("name",)), ("env", ("family", "task", "overrides", "action_mask", "state")),
+                          ("model", None)):
         saved_section, current = saved.get(section, {}), config.get(section, {})
         for key in keys or sorted(set(saved_section) | set(current)):
             if saved_section.get(key) != current.get(key):

@@ -12,6 +12,8 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from warehouse_marl.envs import families  # noqa: F401  (registers the env families and their schemas)
+from warehouse_marl.envs.seam import FAMILIES, EnvSettings
 from warehouse_marl.training.metrics import LOGGERS
 
 
@@ -24,14 +26,6 @@ def _positive(owner: str, **values: float) -> None:
 def _choice(owner: str, name: str, value: Any, choices) -> None:
     if value not in choices:
         raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: {sorted(choices)}")
-
-
-@dataclass
-class EnvSettings:
-    task: str = "tiny-2ag"
-    overrides: dict[str, Any] = field(default_factory=dict)  # reference parameters, e.g. {max_steps: 100}
-    action_mask: bool = False
-    compile: bool = False
 
 
 @dataclass
@@ -180,10 +174,10 @@ class LoggerSettings:
 @dataclass
 class TrainSettings:
     total_frames: int = 10_240_000
-    log_interval: int = 50_000  # frames between log rows
-    eval_interval: int = 500_000  # frames between greedy evaluations
+    log_interval: int = 256_000  # frames between log rows
+    eval_interval: int = 1_024_000  # frames between greedy evaluations
     eval_episodes: int = 32
-    checkpoint_interval: int = 500_000  # frames between checkpoints
+    checkpoint_interval: int = 2_048_000  # frames between checkpoints
     keep_checkpoints: int = 3  # periodic checkpoints kept besides last.pt
     progress_bar: bool = True
     gif: bool = True  # write a greedy evaluation episode at the end
@@ -198,7 +192,7 @@ class TrainSettings:
 
 @dataclass
 class TrainConfig:
-    env: EnvSettings = field(default_factory=EnvSettings)
+    env: Any = None  # one of the env families' schemas, chosen by the `env` group
     algo: Any = None  # one of the algorithm schemas, chosen by the `algo` group
     model: ModelSettings = field(default_factory=ModelSettings)
     logger: LoggerSettings = field(default_factory=LoggerSettings)
@@ -209,6 +203,10 @@ class TrainConfig:
     run_dir: str = "."
 
     def __post_init__(self) -> None:
+        if not isinstance(self.env, EnvSettings):
+            raise ValueError("env must be chosen from the env config group (e.g. env=tiny_2ag)")
+        if not self.env.name:
+            self.env.name = self.env.task
         if not isinstance(self.algo, AlgoSettings):
             raise ValueError("algo must be chosen from the algo config group (e.g. algo=ippo)")
         if self.model.name == "gru" and not isinstance(self.algo, ValueDecompositionSettings):
@@ -227,7 +225,8 @@ def register_schemas() -> None:
     store.store(name="train_schema", node=TrainConfig)
     for name, schema in ALGO_SCHEMAS.items():
         store.store(group="algo", name=name, node=schema)
-    store.store(group="env", name="env_schema", node=EnvSettings)
+    for family in FAMILIES.values():
+        store.store(group="env", name=f"{family.name}_schema", node=family.settings_class)
     store.store(group="model", name="model_schema", node=ModelSettings)
     store.store(group="logger", name="logger_schema", node=LoggerSettings)
 

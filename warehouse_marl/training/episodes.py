@@ -1,70 +1,102 @@
-"""Per-episode statistics from collected batches, and greedy evaluation."""
+"""Per-episode statistics from collected batches, greedy evaluation and episode videos, for any env.
+
+What is counted comes from the seam: the team reward is the env family's reduction of the agents'
+rewards (``EnvInfo.team_reward``), and the family's declared statistics (``("stats", name)``,
+``[*B, 1]`` per step) are summed per episode next to it. ``agent_return`` is the team return
+divided by the number of agents (the unit of papers that report the mean over agents).
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
 import torch
 from tensordict import TensorDictBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs import EnvBase
+from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-from warehouse_marl.envs import RwareEnv
-from warehouse_marl.envs.render import record_episode
+from warehouse_marl.envs.keys import STATS
+from warehouse_marl.envs.spec_info import EnvInfo
+from warehouse_marl.envs.video import write_video
+
+
+def _per_step(batch: TensorDictBase, env: EnvInfo, stats: Sequence[str]) -> dict[str, torch.Tensor]:
+    """Team reward and statistics of every step, ``[*B]`` each."""
+    values = {"team_return": env.team_reward(batch.get(("next",) + env.keys.reward))[..., 0]}
+    for name in stats:
+        values[name] = batch.get(("next", STATS, name))[..., 0].float()
+    return values
 
 
 class EpisodeTracker:
-    """Accumulates team return and deliveries of the episodes running in each environment.
+    """Accumulates the team return and statistics of the episodes running in each environment.
 
     Collector batches are ``[num_envs, T]`` and episodes span batches, so running totals are
     carried over; :meth:`update` returns the totals of the episodes that ended in the batch.
     """
 
-    def __init__(self, num_envs: int):
-        self.team_return = torch.zeros(num_envs)
-        self.deliveries = torch.zeros(num_envs)
+    def __init__(self, num_envs: int, env: EnvInfo, stats: Sequence[str] = ()):
+        self.env, self.stats = env, tuple(stats)
+        self.totals = {name: torch.zeros(num_envs) for name in ("team_return", *self.stats)}
 
     def update(self, batch: TensorDictBase) -> dict[str, list[float]]:
-        rewards = batch.get(("next", "agents", "reward")).sum((-2, -1)).cpu()  # [B, T]
-        deliveries = batch.get(("next", "stats", "deliveries"))[..., 0].float().cpu()
+        steps = {name: value.cpu() for name, value in _per_step(batch, self.env, self.stats).items()}  # [B, T]
         done = batch.get(("next", "done"))[..., 0].cpu()
-        finished: dict[str, list[float]] = {"team_return": [], "deliveries": []}
-        for t in range(rewards.shape[1]):  # a loop over time in the statistics, not in the env step
-            self.team_return += rewards[:, t]
-            self.deliveries += deliveries[:, t]
+        finished: dict[str, list[float]] = {name: [] for name in self.totals}
+        for t in range(done.shape[1]):  # a loop over time in the statistics, not in the env step
             ended = done[:, t]
-            if ended.any():
-                finished["team_return"] += self.team_return[ended].tolist()
-                finished["deliveries"] += self.deliveries[ended].tolist()
-                self.team_return[ended] = 0.0
-                self.deliveries[ended] = 0.0
+            for name, total in self.totals.items():
+                total += steps[name][:, t]
+                if ended.any():
+                    finished[name] += total[ended].tolist()
+                    total[ended] = 0.0
         return finished
 
     def state_dict(self) -> dict[str, torch.Tensor]:
-        return {"team_return": self.team_return.clone(), "deliveries": self.deliveries.clone()}
+        return {name: total.clone() for name, total in self.totals.items()}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        self.team_return.copy_(state["team_return"])
-        self.deliveries.copy_(state["deliveries"])
+        for name, total in self.totals.items():
+            if name in state:
+                total.copy_(state[name])
 
 
 @torch.no_grad()
-def evaluate_greedy(policy, env: RwareEnv, max_steps: int) -> dict[str, float]:
-    """Run ``env.num_envs`` episodes of at most ``max_steps`` with the deterministic policy.
+def evaluate_greedy(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
+                    prefix: str = "eval") -> dict[str, float]:
+    """Run ``env.batch_size[0]`` episodes of at most ``max_steps`` with the deterministic policy.
 
-    Returns the mean team return (summed over agents and steps) and deliveries per episode.
+    Returns ``<prefix>/team_return`` (mean over episodes; ``_std`` its spread), ``agent_return``
+    (team / n_agents) and the mean of every statistic per episode. Only each environment's first
+    episode counts (an early end must not start a second one that is cut short).
     """
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         rollout = env.rollout(max_steps, policy, break_when_any_done=False)
-    # Count each environment's first episode only (an inactivity limit may end it early).
     done = rollout.get(("next", "done"))[..., 0]
-    first_episode = (done.long().cumsum(1) - done.long()) == 0  # [B, T]
-    rewards = rollout.get(("next", "agents", "reward")).sum((-2, -1))
-    team_return = (rewards * first_episode).sum(1)
-    deliveries = (rollout.get(("next", "stats", "deliveries"))[..., 0] * first_episode).sum(1).float()
-    return {"eval/team_return": float(team_return.mean()), "eval/team_return_std": float(team_return.std()),
-            "eval/deliveries": float(deliveries.mean())}
+    first_episode = ((done.long().cumsum(1) - done.long()) == 0).float()  # [B, T]
+    totals = {name: (value * first_episode).sum(1) for name, value in _per_step(rollout, info, stats).items()}
+    team = totals.pop("team_return")
+    results = {f"{prefix}/team_return": float(team.mean()), f"{prefix}/team_return_std": float(team.std()),
+               f"{prefix}/agent_return": float(team.mean()) / info.n_agents}
+    results.update({f"{prefix}/{name}": float(total.mean()) for name, total in totals.items()})
+    return results
 
 
 @torch.no_grad()
-def record_greedy_episode(policy, env: RwareEnv, path, max_steps: int):
-    """Write one episode of the deterministic policy in ``env`` (one warehouse) to ``path`` (GIF/MP4)."""
+def record_episode(env: EnvBase, path: str | Path, render: Callable[[EnvBase], np.ndarray], policy=None,
+                   max_steps: int = 500, fps: int = 10) -> Path:
+    """Play one episode of environment 0 of ``env`` with ``policy`` (deterministic; random actions
+    without one) and write ``render(env)``'s frames to ``path`` (``.gif`` or ``.mp4``)."""
     with set_exploration_type(ExplorationType.DETERMINISTIC):
-        return record_episode(env, path, policy=policy, max_steps=max_steps)
+        tensordict = env.reset()
+        frames = [render(env)]
+        for _ in range(max_steps):
+            tensordict = policy(tensordict) if policy is not None else env.rand_action(tensordict)
+            tensordict = env.step(tensordict)
+            frames.append(render(env))
+            if bool(tensordict.get(("next", "done"))[0].any()):
+                break
+            tensordict = env.maybe_reset(step_mdp(tensordict))
+    return write_video(frames, path, fps=fps)

@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDictBase
 
 from warehouse_marl.algorithms import AlgorithmParts
-from warehouse_marl.training.replay import compact_transitions, make_replay_buffer
+from warehouse_marl.training.replay import Compactor, make_replay_buffer
 from warehouse_marl.training.sequence_replay import SequenceReplay
 
 OPTIMIZERS = {"adam": torch.optim.Adam, "rmsprop": torch.optim.RMSprop}
@@ -26,17 +26,17 @@ class Learner:
     shuffled minibatches of ``minibatch_size`` transitions; the batch is then dropped.
     """
 
-    def __init__(self, parts: AlgorithmParts, algo: Any, obs_dtype: torch.dtype, device: torch.device):
+    def __init__(self, parts: AlgorithmParts, algo: Any, compact: Compactor, device: torch.device):
         if algo.optimizer not in OPTIMIZERS:
             raise ValueError(f"Unknown optimizer {algo.optimizer!r}; valid choices: {sorted(OPTIMIZERS)}")
         self.parts, self.algo, self.device = parts, algo, device
-        self.obs_dtype = obs_dtype
+        self.compact = compact
         self.optimizer = OPTIMIZERS[algo.optimizer](parts.loss.parameters(), lr=algo.lr)
         self.updates = 0
         self.buffer = None
         if parts.sequence_replay is not None:
             self.buffer = SequenceReplay(max(algo.buffer_size // algo.num_envs, parts.sequence_replay[0]),
-                                         algo.num_envs, obs_dtype)
+                                         algo.num_envs, compact)
         elif parts.off_policy:
             self.buffer = make_replay_buffer(algo.buffer_size, algo.batch_size)
 
@@ -52,7 +52,7 @@ class Learner:
             self.buffer.extend(batch)
             ready = self.buffer.filled >= sequences[0] and len(self.buffer) >= self.algo.warmup_frames
         else:
-            self.buffer.extend(compact_transitions(batch, self.obs_dtype))
+            self.buffer.extend(self.compact(batch))
             ready = len(self.buffer) >= max(self.algo.warmup_frames, self.algo.batch_size)
         if not ready:
             return {}
@@ -71,8 +71,8 @@ class Learner:
     @staticmethod
     def _standardise(sample: TensorDictBase) -> None:
         """EPyMARL-style reward standardisation over the sampled minibatch."""
-        for key in (("next", "reward"), ("next", "agents", "reward")):
-            if key in sample.keys(include_nested=True):
+        for key in sample.keys(include_nested=True, leaves_only=True):
+            if isinstance(key, tuple) and key[0] == "next" and key[-1] == "reward":
                 reward = sample.get(key)
                 sample.set(key, (reward - reward.mean()) / (reward.std() + 1e-5))
 

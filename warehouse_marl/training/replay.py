@@ -1,34 +1,75 @@
-"""Replay storage for off-policy algorithms, with compact observations.
+"""Replay storage for off-policy algorithms, with compact observations where that is lossless.
 
-RWARE's FLATTENED and IMAGE features are small non-negative integers (flags, one-hots,
-coordinates) and the global state is already uint8, so transitions are stored with uint8
-observations — 4x less memory than float32, read back exactly. Networks cast to float on input.
+Which dtype an entry is stored in follows its spec: a float observation or state whose spec is
+bounded within 0..255, from an env family that declares its observations integer-valued (RWARE's
+flags, one-hots and coordinates), is stored as uint8 — 4x less memory than float32 — and every
+write checks that the values survive the cast exactly; anything else keeps its dtype. Networks
+cast to float on input.
 """
 
 from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
+from torchrl.data import Bounded, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
-OBSERVATION_KEYS = (("agents", "observation"), ("next", "agents", "observation"))
-DROPPED_KEYS = ("stats", ("next", "stats"), "collector", ("agents", "logits"), ("agents", "action_value"),
-                ("agents", "chosen_action_value"), ("next", "agents", "episode_reward"))
-
-
-def compact_dtype(max_coordinate: int, normalised: bool) -> torch.dtype:
-    """uint8 when every observation value is an integer in 0..255, else float32."""
-    return torch.uint8 if not normalised and max_coordinate <= 255 else torch.float32
+from warehouse_marl.envs.keys import STATE, STATS
+from warehouse_marl.envs.spec_info import EnvInfo
 
 
-def compact_transitions(batch: TensorDictBase, dtype: torch.dtype) -> TensorDictBase:
-    """``[num_envs, T]`` collected data -> ``[num_envs * T]`` transitions to store."""
-    flat = batch.reshape(-1).exclude(*DROPPED_KEYS)
-    if dtype != torch.float32:
-        for key in OBSERVATION_KEYS:
-            if key in flat.keys(include_nested=True):
-                flat.set(key, flat.get(key).to(dtype))
-    return flat
+def compact_dtype(spec, integer_valued: bool) -> torch.dtype:
+    """uint8 for a float spec bounded within [0, 255] when the values are known to be integers, else the spec's dtype."""
+    if not spec.dtype.is_floating_point or not integer_valued or not isinstance(spec, Bounded):
+        return spec.dtype
+    low, high = spec.space.low, spec.space.high
+    if float(low.min()) >= 0 and float(high.max()) <= 255:
+        return torch.uint8
+    return spec.dtype
+
+
+class Compactor:
+    """Turns collected ``[num_envs, T]`` batches into flat ``[num_envs * T]`` transitions to store.
+
+    Drops what learning never reads (statistics, logits, action values) and stores observation and
+    state entries (and their ``"next"`` copies) in the dtypes chosen by :func:`compact_dtype`.
+
+    Args:
+        env: the env's :class:`EnvInfo`.
+        observation_spec: the env's observation spec (bounds decide the storage dtype).
+        integer_valued: the env family's promise that observation values are integers; checked on
+            every write (a ValueError names the key and the offending values).
+    """
+
+    def __init__(self, env: EnvInfo, observation_spec, integer_valued: bool):
+        keys = env.keys
+        self.dtypes: dict = {}
+        for key in (keys.observation, STATE):
+            if key in observation_spec.keys(include_nested=True):
+                dtype = compact_dtype(observation_spec[key], integer_valued)
+                if dtype != observation_spec[key].dtype:
+                    self.dtypes[key] = self.dtypes[("next",) + (key if isinstance(key, tuple) else (key,))] = dtype
+        self.dropped = (STATS, ("next", STATS), "collector", keys.logits, keys.action_value, keys.chosen_action_value,
+                        ("next",) + keys.agent("episode_reward"))
+
+    def __call__(self, batch: TensorDictBase) -> TensorDictBase:
+        flat = batch.reshape(-1).exclude(*self.dropped)
+        present = flat.keys(include_nested=True)
+        for key, dtype in self.dtypes.items():
+            if key in present:
+                flat.set(key, lossless_cast(flat.get(key), dtype, key))
+        return flat
+
+
+def lossless_cast(values: torch.Tensor, dtype: torch.dtype, key) -> torch.Tensor:
+    """``values.to(dtype)``, or a ValueError when that would change a value (never a silent cast)."""
+    cast = values.to(dtype)
+    if not torch.equal(cast.to(values.dtype), values):
+        bad = values[cast.to(values.dtype) != values][:5].tolist()
+        info = torch.iinfo(dtype) if not dtype.is_floating_point else torch.finfo(dtype)
+        raise ValueError(f"cannot store {key} as {dtype} without loss: values {bad} are not integers in "
+                         f"{int(info.min)}..{int(info.max)}, although the environment family declares integer "
+                         f"observations (fix its integer_observations() or its observation spec bounds)")
+    return cast
 
 
 def make_replay_buffer(capacity: int, batch_size: int, device: torch.device | str = "cpu") -> TensorDictReplayBuffer:

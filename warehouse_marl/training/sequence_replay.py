@@ -14,10 +14,10 @@ length, is why this sampler is written here.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 from tensordict import TensorDictBase
-
-from warehouse_marl.training.replay import compact_transitions
 
 
 class SequenceReplay:
@@ -27,13 +27,15 @@ class SequenceReplay:
         capacity_steps: steps kept per environment (the buffer holds ``capacity_steps * num_envs``
             transitions).
         num_envs: environments in each collected batch.
-        obs_dtype: storage dtype of observations (uint8 when they are small integers).
+        compact: flattens a ``[num_envs, T]`` batch into ``[num_envs * T]`` transitions to store (a
+            :class:`~warehouse_marl.training.replay.Compactor`: compact observations, no statistics).
     """
 
-    def __init__(self, capacity_steps: int, num_envs: int, obs_dtype: torch.dtype, generator: torch.Generator | None = None):
+    def __init__(self, capacity_steps: int, num_envs: int, compact: Callable[[TensorDictBase], TensorDictBase],
+                 generator: torch.Generator | None = None):
         self.capacity = capacity_steps
         self.num_envs = num_envs
-        self.obs_dtype = obs_dtype
+        self.compact = compact
         self.data: TensorDictBase | None = None  # allocated on the first write
         self.cursor = 0  # next time row to write
         self.filled = 0  # time rows holding data
@@ -49,7 +51,7 @@ class SequenceReplay:
             raise ValueError(f"expected batches of {self.num_envs} environments, got {num_envs}")
         if length > self.capacity:
             raise ValueError(f"a batch of {length} steps does not fit a buffer of {self.capacity} steps")
-        data = compact_transitions(batch, self.obs_dtype).reshape(num_envs, length).transpose(0, 1)
+        data = self.compact(batch).reshape(num_envs, length).transpose(0, 1)
         rows = (torch.arange(length) + self.cursor) % self.capacity
         if self.data is None:
             self.data = data[0].expand(self.capacity, num_envs).clone()

@@ -15,24 +15,28 @@ from omegaconf import OmegaConf
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, EnvBase, TransformedEnv
 
-from warehouse_marl.algorithms import EnvInfo, build_algorithm
-from warehouse_marl.algorithms.base import NEEDS_STATE
-from warehouse_marl.envs import RwareEnv
-from warehouse_marl.training.checkpoint import check_compatible, load_checkpoint, save_checkpoint
+from warehouse_marl.algorithms import NEEDS_STATE, build_algorithm
+from warehouse_marl.envs.keys import MultiAgentKeys
+from warehouse_marl.envs.seam import EnvFamily, make_family
+from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo, find_group
+from warehouse_marl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
 from warehouse_marl.training.config import TrainConfig
-from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy, record_greedy_episode
+from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy, record_episode
 from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
-from warehouse_marl.training.replay import compact_dtype
+from warehouse_marl.training.replay import Compactor
+
+RUN_FILES = ("config.yaml", "metrics.csv", "checkpoints")  # what makes a directory hold a run
 
 
-def make_env(config: TrainConfig, num_envs: int, seed: int, transforms=lambda: []) -> EnvBase:
-    """The configured warehouse (with the global state only when the algorithm reads it), wrapped
-    in the transforms that ``transforms()`` makes, if any."""
-    env = RwareEnv(config.env.task, num_envs=num_envs, device=config.device, seed=seed,
-                   include_state=config.algo.name in NEEDS_STATE, action_mask=config.env.action_mask,
-                   compile_dynamics=config.env.compile, **dict(config.env.overrides))
-    made = transforms()
+def make_env(config: TrainConfig, family: EnvFamily, num_envs: int, seed: int, transforms=lambda: []) -> EnvBase:
+    """The configured environment through the seam: the family's env, a concatenated-observation
+    ``"state"`` when the algorithm needs one and ``env.state=concat``, then ``transforms()``."""
+    needs_state = config.algo.name in NEEDS_STATE
+    env = family.make(num_envs, seed=seed, device=config.device, state=needs_state)
+    made = list(transforms())
+    if needs_state and config.env.state == "concat":
+        made.insert(0, ConcatAgentObservations(MultiAgentKeys(find_group(env))))
     return TransformedEnv(env, Compose(*made)) if made else env
 
 
@@ -40,36 +44,49 @@ def config_dict(config: TrainConfig) -> dict[str, Any]:
     return OmegaConf.to_container(OmegaConf.structured(config), resolve=True)
 
 
+def check_run_directory(run_dir: Path, resume: bool | str) -> None:
+    """Refuse to start a new run in a directory that already holds one (unless resuming)."""
+    found = [name for name in RUN_FILES if (run_dir / name).exists()]
+    if found and not resume:
+        raise CheckpointError(f"the run directory {run_dir} already holds a run ({', '.join(found)}); it is left "
+                              f"untouched. Pass resume=true to continue it, or choose another directory "
+                              f"(hydra.run.dir=...)")
+
+
 class Trainer:
     """Builds env, algorithm and learner from a :class:`TrainConfig` and runs the loop.
 
     Files in ``config.run_dir``: ``config.yaml``, ``metrics.csv``, ``checkpoints/last.pt`` (and the
-    latest periodic ones), ``learning_curve.png``, ``eval_episode.gif``, logger folders.
+    latest periodic ones), ``learning_curve.png``, ``eval_episode.gif`` (families that render),
+    logger folders.
     """
 
     def __init__(self, config: TrainConfig):
         self.config = config
         self.run_dir = Path(config.run_dir)
-        self.run_dir.mkdir(parents=True, exist_ok=True)
+        check_run_directory(self.run_dir, config.resume)
         torch.manual_seed(config.seed)
-        base_env = make_env(config, config.algo.num_envs, seed=config.seed)
-        self.env_info = EnvInfo.from_env(base_env)
+        self.family = make_family(config.env)
+        base_env = make_env(config, self.family, config.algo.num_envs, seed=config.seed)
+        self.env_info = EnvInfo.from_env(base_env, team_reward=self.family.team_reward)
+        self.stats = tuple(name for name in self.family.stats
+                           if ("stats", name) in base_env.observation_spec.keys(include_nested=True))
         self.parts = build_algorithm(config.algo.name, self.env_info, config.algo, config.model)
         self.base_env = base_env
         transforms = self.parts.env_transforms()
         self.env = TransformedEnv(base_env, Compose(*transforms)) if transforms else base_env
-        self.eval_env = make_env(config, config.train.eval_episodes, seed=config.seed + 10_000,
+        self.eval_env = make_env(config, self.family, config.train.eval_episodes, seed=config.seed + 10_000,
                                  transforms=self.parts.env_transforms)
-        max_coordinate = max(base_env.layout.height, base_env.layout.width)
-        obs_dtype = compact_dtype(max_coordinate, base_env.config.normalised_coordinates)
-        self.learner = Learner(self.parts, config.algo, obs_dtype, self.env.device)
-        self.tracker = EpisodeTracker(config.algo.num_envs)
+        compact = Compactor(self.env_info, base_env.observation_spec, self.family.integer_observations())
+        self.learner = Learner(self.parts, config.algo, compact, self.env.device)
+        self.tracker = EpisodeTracker(config.algo.num_envs, self.env_info, self.stats)
         self.frames = self.batches = 0
         self.wall_time = 0.0
-        self.episode_length = base_env.config.max_steps or 500
+        self.episode_length = self.family.episode_length()
         self._next_log = config.train.log_interval
         self._next_eval = config.train.eval_interval
         self._next_checkpoint = config.train.checkpoint_interval
+        self.run_dir.mkdir(parents=True, exist_ok=True)
         if config.resume:
             self._resume(config.resume)
         OmegaConf.save(OmegaConf.structured(config), self.run_dir / "config.yaml")
@@ -86,7 +103,10 @@ class Trainer:
         self.tracker.load_state_dict(payload["tracker"])
         self.frames, self.batches, self.wall_time = payload["frames"], payload["batches"], payload["wall_time"]
         torch.set_rng_state(payload["rng"]["torch"])
-        self.base_env._generator.set_state(payload["rng"]["env"])
+        if payload["rng"].get("env") is not None and self.family.rng_state(self.base_env) is not None:
+            self.family.set_rng_state(self.base_env, payload["rng"]["env"])
+        else:  # the family's RNG cannot be read back: continue from a fresh, reproducible seed
+            self.base_env.set_seed(self.config.seed + self.frames)
         for name in ("_next_log", "_next_eval", "_next_checkpoint"):
             setattr(self, name, payload["schedule"][name])
 
@@ -97,7 +117,7 @@ class Trainer:
             "frames": self.frames, "batches": self.batches, "wall_time": self.wall_time,
             "learner": self.learner.state_dict(),
             "tracker": self.tracker.state_dict(),
-            "rng": {"torch": torch.get_rng_state(), "env": self.base_env._generator.get_state()},
+            "rng": {"torch": torch.get_rng_state(), "env": self.family.rng_state(self.base_env)},
             "schedule": {name: getattr(self, name) for name in ("_next_log", "_next_eval", "_next_checkpoint")},
         }
         path = save_checkpoint(self._checkpoint_path(), payload)
@@ -130,8 +150,8 @@ class Trainer:
             metrics.log({**final, "train/wall_time": self.wall_time}, self.frames)
             self.save()
             plot_learning_curve(self.run_dir / "metrics.csv", self.run_dir / "learning_curve.png",
-                                title=f"{config.algo.name} on {config.env.task}")
-            if config.train.gif:
+                                title=f"{config.algo.name} on {config.env.name}")
+            if config.train.gif and self.family.can_render:
                 self.write_gif(self.run_dir / "eval_episode.gif")
         finally:
             metrics.close()
@@ -142,16 +162,14 @@ class Trainer:
         frames_per_batch = config.algo.frames_per_batch
         collector = Collector(self.env, self.parts.collection_policy, frames_per_batch=frames_per_batch,
                               total_frames=max(remaining, frames_per_batch), trust_policy=True)
-        returns: list[float] = []
-        deliveries: list[float] = []
+        finished_episodes: dict[str, list[float]] = {}
         # fps counts collection and learning only: evaluation and checkpoint time is set aside.
         window_start, window_frames, window_losses, paused = time.perf_counter(), 0, [], 0.0
         try:
             for batch in collector:
                 frames = batch.numel()
-                finished = self.tracker.update(batch)
-                returns += finished["team_return"]
-                deliveries += finished["deliveries"]
+                for name, values in self.tracker.update(batch).items():
+                    finished_episodes.setdefault(name, []).extend(values)
                 if self.parts.exploration is not None:
                     self.parts.exploration.step(frames)
                 losses = self.learner.learn(batch)
@@ -166,14 +184,16 @@ class Trainer:
                     elapsed = time.perf_counter() - window_start - paused
                     row = {"train/fps": window_frames / max(elapsed, 1e-9), "train/wall_time": self.wall_time,
                            "train/updates": self.learner.updates, **self.parts.extra_metrics()}
+                    returns = finished_episodes.get("team_return", [])
                     if returns:
-                        row["train/team_return"] = sum(returns) / len(returns)
-                        row["train/deliveries"] = sum(deliveries) / len(deliveries)
+                        for name, values in finished_episodes.items():
+                            row[f"train/{name}"] = sum(values) / len(values)
+                        row["train/agent_return"] = row["train/team_return"] / self.env_info.n_agents
                         row["train/episodes"] = len(returns)
                     for key in window_losses[-1] if window_losses else {}:
                         row[f"loss/{key}"] = sum(w[key] for w in window_losses if key in w) / len(window_losses)
                     metrics.log(row, self.frames)
-                    returns, deliveries, window_losses = [], [], []
+                    finished_episodes, window_losses = {}, []
                     window_start, window_frames, paused = time.perf_counter(), 0, 0.0
                     self._next_log += config.train.log_interval
                 pause_start = time.perf_counter()
@@ -195,12 +215,14 @@ class Trainer:
         self.wall_time = self._wall_before + time.perf_counter() - self._started
 
     def _exp_name(self) -> str:
-        return f"{self.config.algo.name}_{self.config.env.task}_s{self.config.seed}"
+        return f"{self.config.algo.name}_{self.config.env.name}_s{self.config.seed}"
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self) -> dict[str, float]:
-        return evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.episode_length)
+        return evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.env_info, self.episode_length, self.stats)
 
     def write_gif(self, path: Path) -> Path:
-        env = make_env(self.config, 1, seed=self.config.seed + 20_000, transforms=self.parts.env_transforms)
-        return record_greedy_episode(self.parts.greedy_policy, env, path, self.episode_length)
+        env = make_env(self.config, self.family, 1, seed=self.config.seed + 20_000,
+                       transforms=self.parts.env_transforms)
+        return record_episode(env, path, lambda e: self.family.render(e, 0), self.parts.greedy_policy,
+                              self.episode_length)

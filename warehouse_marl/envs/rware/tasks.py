@@ -17,7 +17,7 @@ import difflib
 import re
 from typing import Any
 
-from warehouse_marl.envs.types import ObservationType, RewardType
+from warehouse_marl.envs.rware.types import ObservationType, RewardType
 
 SIZES = {"tiny": (1, 3), "small": (2, 3), "medium": (2, 5), "large": (3, 5)}  # (rows, columns)
 DIFFICULTIES = {"-easy": 2.0, "": 1.0, "-hard": 0.5}  # request queue size = int(factor * n)

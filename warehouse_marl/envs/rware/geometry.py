@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from warehouse_marl.envs.layout import Layout
-from warehouse_marl.envs.types import Action, Direction
+from warehouse_marl.envs.rware.layout import Layout
+from warehouse_marl.envs.rware.types import Action, Direction
 
 
 class Geometry:

@@ -16,7 +16,9 @@ DICT           nested ``Dict`` as the env's spec: int64 categorical leaves are `
 
 Actions are ``Discrete(5)`` (NOOP, FORWARD, LEFT, RIGHT, TOGGLE_LOAD), or
 ``MultiDiscrete([5, 2, ..., 2])`` with ``msg_bits`` message bits. With ``action_mask=True``
-each agent's info holds ``"action_mask"``: ``[5]`` int8, usable as ``space.sample(mask=...)``.
+each agent's info holds ``"action_mask"``, usable as ``space.sample(mask=...)``: a ``[5]`` int8
+array for ``Discrete``; for ``MultiDiscrete`` a tuple with one int8 mask per sub-space (gymnasium
+>= 1.0's format): the movement mask ``[5]``, then ``[1, 1]`` for every message bit.
 """
 
 from __future__ import annotations
@@ -32,8 +34,8 @@ from pettingzoo import ParallelEnv
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, TensorSpec, Unbounded
 
-from warehouse_marl.envs.rware_env import RwareEnv
-from warehouse_marl.envs.types import N_ACTIONS, Action, ObservationType
+from warehouse_marl.envs.rware.rware_env import RwareEnv
+from warehouse_marl.envs.rware.types import N_ACTIONS, Action, ObservationType
 
 RENDER_MODES = ("rgb_array",)
 
@@ -198,6 +200,9 @@ class RwareParallelEnv(ParallelEnv):
         if mask is None:
             return {agent: {} for agent in self.possible_agents}
         mask = mask[0].cpu().numpy().astype(np.int8)
+        if self._msg_bits:  # MultiDiscrete: one mask per sub-space; message bits are always free
+            free = tuple(np.ones(2, dtype=np.int8) for _ in range(self._msg_bits))
+            return {agent: {"action_mask": (mask[index].copy(), *free)} for agent, index in self._agent_index.items()}
         return {agent: {"action_mask": mask[index]} for agent, index in self._agent_index.items()}
 
     def render(self) -> np.ndarray | None:

@@ -1,7 +1,7 @@
 """One warehouse step and the initial-state distribution, as functions of tensors.
 
 A step follows the reference's order: requested moves and turns, load-aware cancellation,
-collision resolution (:mod:`~warehouse_marl.envs.movement`), pick-ups and drops, deliveries goal
+collision resolution (:mod:`~warehouse_marl.envs.rware.movement`), pick-ups and drops, deliveries goal
 by goal (each replacing its request with a uniform draw from the unrequested shelves), then the
 step and inactivity counters. It is split in three phases so that the two pure ones can be
 compiled while the grid caches are updated in place in between (in-place scatters into graph
@@ -21,9 +21,9 @@ from typing import NamedTuple
 
 import torch
 
-from warehouse_marl.envs.geometry import Geometry
-from warehouse_marl.envs.movement import resolve_moves
-from warehouse_marl.envs.types import Action, RewardType, StepInfo, WarehouseState
+from warehouse_marl.envs.rware.geometry import Geometry
+from warehouse_marl.envs.rware.movement import resolve_moves
+from warehouse_marl.envs.rware.types import Action, RewardType, StepInfo, WarehouseState
 
 # Plain ints: under torch.compile (2.13), ``tensor == IntEnum member`` traces to a Python bool.
 FORWARD, TOGGLE_LOAD = int(Action.FORWARD), int(Action.TOGGLE_LOAD)

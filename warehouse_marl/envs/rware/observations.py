@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import torch
 
-from warehouse_marl.envs.geometry import Geometry
-from warehouse_marl.envs.types import ImageLayer, WarehouseState
+from warehouse_marl.envs.rware.geometry import Geometry
+from warehouse_marl.envs.rware.types import ImageLayer, WarehouseState
 
 
 def _extend(values: torch.Tensor, fill) -> torch.Tensor:

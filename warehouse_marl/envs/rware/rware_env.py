@@ -34,12 +34,12 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, Unbounded
 from torchrl.envs import EnvBase
 
-from warehouse_marl.envs import dynamics
-from warehouse_marl.envs.config import WarehouseConfig, make_config
-from warehouse_marl.envs.geometry import Geometry
-from warehouse_marl.envs.observations import ObservationBuilder
-from warehouse_marl.envs.state_io import state_from_tensordict, state_to_tensordict
-from warehouse_marl.envs.types import N_ACTIONS, STATE_CHANNELS, ImageLayer, ObservationType, WarehouseState
+from warehouse_marl.envs.rware import dynamics
+from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
+from warehouse_marl.envs.rware.geometry import Geometry
+from warehouse_marl.envs.rware.observations import ObservationBuilder
+from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
+from warehouse_marl.envs.rware.types import N_ACTIONS, STATE_CHANNELS, ImageLayer, ObservationType, WarehouseState
 
 STAT_KEYS = ("deliveries", "blocked_moves", "idle_agents", "chain_ties")
 
@@ -73,7 +73,7 @@ class RwareEnv(EnvBase):
             the env's own generator. Lets another simulator's random stream be replayed, as the
             parity tests do with rware's numpy RNG.
         **overrides: any reference parameter (``n_agents``, ``layout``, ``reward_type="global"``,
-            ``observation_type="image"``, ...), see :class:`~warehouse_marl.envs.config.WarehouseConfig`.
+            ``observation_type="image"``, ...), see :class:`~warehouse_marl.envs.rware.config.WarehouseConfig`.
 
     Example:
         >>> env = RwareEnv("tiny-2ag", num_envs=1024, seed=0)
@@ -157,7 +157,10 @@ class RwareEnv(EnvBase):
         config, observer = self.config, self.observer
         obs_type = config.observation_type
         if obs_type == ObservationType.FLATTENED:
-            return Unbounded(shape=(B, n, observer.flat_size), device=device)
+            # Coordinates (or 0..1 when normalised), flags and one-hots: bounded, so replay can store
+            # them compactly when they are integers.
+            high = 1.0 if config.normalised_coordinates else float(max(self.layout.height, self.layout.width, 2) - 1)
+            return Bounded(0.0, high, shape=(B, n, observer.flat_size), device=device)
         side, k = observer.side, observer.window_size
         layers = config.image_observation_layers
         high = torch.tensor([4.0 if layer == ImageLayer.AGENT_DIRECTION else 1.0 for layer in layers])
@@ -337,7 +340,7 @@ class RwareEnv(EnvBase):
     def render(self, env_index: int = 0, cell_size: int = 24):
         """An RGB image ``[H * cell_size + 1, W * cell_size + 1, 3]`` uint8 of environment ``env_index``
         (pure numpy: no pyglet, no display)."""
-        from warehouse_marl.envs.render import render_state
+        from warehouse_marl.envs.rware.render import render_state
 
         if self._state is None:
             raise RuntimeError("render() needs a state: call reset() first")

@@ -1,7 +1,7 @@
 """Conversion between the internal :class:`WarehouseState` and the documented public state.
 
 The public state uses map coordinates ``(x, y)`` and ``-1`` for "not carrying"; the internal one
-uses padded flat cells and sentinel indices (see :mod:`~warehouse_marl.envs.types`).
+uses padded flat cells and sentinel indices (see :mod:`~warehouse_marl.envs.rware.types`).
 """
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from warehouse_marl.envs.dynamics import Rules, build_grids
-from warehouse_marl.envs.geometry import Geometry
-from warehouse_marl.envs.types import WarehouseState
+from warehouse_marl.envs.rware.dynamics import Rules, build_grids
+from warehouse_marl.envs.rware.geometry import Geometry
+from warehouse_marl.envs.rware.types import WarehouseState
 
 REQUIRED_FIELDS = ("agent_pos", "agent_dir", "agent_carrying", "shelf_pos", "request_queue", "step_count")
 OPTIONAL_FIELDS = ("inactive_steps", "agent_has_delivered", "agent_message")

@@ -67,7 +67,7 @@ N_ACTIONS = len(Action)
 class WarehouseState(NamedTuple):
     """Batched simulator state; every field has the batch dimension ``B`` first.
 
-    Cells are flat indices into the *padded* grid of :class:`~warehouse_marl.envs.layout.Geometry`
+    Cells are flat indices into the *padded* grid of :class:`~warehouse_marl.envs.rware.layout.Geometry`
     (``cell = (y + pad) * padded_width + (x + pad)``), so that observation windows never leave
     the tensor. "No agent" is encoded as ``n_agents`` and "no shelf" as ``n_shelves``, so those
     values can index per-agent / per-shelf tables extended by one neutral entry.

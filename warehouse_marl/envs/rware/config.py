@@ -8,9 +8,9 @@ from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import Any
 
-from warehouse_marl.envs.layout import Layout
-from warehouse_marl.envs.tasks import task_parameters
-from warehouse_marl.envs.types import DEFAULT_IMAGE_LAYERS, ImageLayer, ObservationType, RewardType
+from warehouse_marl.envs.rware.layout import Layout
+from warehouse_marl.envs.rware.tasks import task_parameters
+from warehouse_marl.envs.rware.types import DEFAULT_IMAGE_LAYERS, ImageLayer, ObservationType, RewardType
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ PARAMETER_NAMES = tuple(f.name for f in fields(WarehouseConfig) if f.init)
 
 
 def make_config(task: str | None = None, **overrides: Any) -> WarehouseConfig:
-    """Parameters of ``task`` (see :mod:`~warehouse_marl.envs.tasks`) with ``overrides`` applied.
+    """Parameters of ``task`` (see :mod:`~warehouse_marl.envs.rware.tasks`) with ``overrides`` applied.
 
     Raises:
         ValueError: for an unknown task, an unknown parameter name or an invalid value.

@@ -1,0 +1,96 @@
+"""RWARE behind the environment seam: settings (``conf/env/tiny_2ag.yaml`` & co.) and capabilities."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from torchrl.envs import EnvBase
+
+from warehouse_marl.envs.rware.config import make_config
+from warehouse_marl.envs.rware.rware_env import STAT_KEYS, RwareEnv
+from warehouse_marl.envs.rware.types import ObservationType, RewardType
+from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
+
+
+@dataclass
+class RwareOverrides:
+    """Every parameter of the reference's ``Warehouse`` constructor; None keeps the task's value.
+
+    ``env.overrides.max_steps=100`` sets one from the command line (the paper's protocol); a name
+    that is not listed here is refused with the list of valid ones.
+    """
+
+    shelf_columns: int | None = None
+    column_height: int | None = None
+    shelf_rows: int | None = None
+    n_agents: int | None = None
+    msg_bits: int | None = None
+    sensor_range: int | None = None
+    request_queue_size: int | None = None
+    max_inactivity_steps: int | None = None
+    max_steps: int | None = None
+    reward_type: str | None = None  # individual, global, two_stage
+    layout: str | None = None  # rows of x (shelf), . (highway), g (goal)
+    observation_type: str | None = None  # flattened, image, image_dict, dict
+    image_observation_layers: Any = None
+    image_observation_directional: bool | None = None
+    normalised_coordinates: bool | None = None
+
+
+@dataclass
+class RwareSettings(EnvSettings):
+    family: str = "rware"
+    task: str = "tiny-2ag"
+    overrides: RwareOverrides = field(default_factory=RwareOverrides)
+    compile: bool = False  # torch.compile the pure dynamics (faster at large batch sizes)
+
+
+@register_family
+class RwareFamily(EnvFamily):
+    """:class:`~warehouse_marl.envs.rware.RwareEnv`: native ``"state"`` grid, deliveries & co. as stats."""
+
+    name = "rware"
+    settings_class = RwareSettings
+    stats = STAT_KEYS
+    native_state = True
+    can_render = True
+
+    def __init__(self, settings: RwareSettings):
+        super().__init__(settings)
+        self.config = make_config(settings.task, **self.parameters)  # bad tasks / parameters fail here
+
+    def make(self, num_envs: int, *, seed: int, device: torch.device | str, state: bool) -> EnvBase:
+        settings = self.settings
+        return RwareEnv(settings.task, num_envs=num_envs, device=device, seed=seed,
+                        include_state=state and settings.state == "native", action_mask=settings.action_mask,
+                        compile_dynamics=settings.compile, **self.parameters)
+
+    def episode_length(self) -> int:
+        config = self.config
+        return config.max_steps or config.max_inactivity_steps or 500
+
+    def integer_observations(self) -> bool:
+        return (not self.config.normalised_coordinates
+                and self.config.observation_type in (ObservationType.FLATTENED, ObservationType.IMAGE))
+
+    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
+        # GLOBAL pays every agent for each delivery: the team earned it once.
+        if self.config.reward_type == RewardType.GLOBAL:
+            return reward.mean(-2)
+        return reward.sum(-2)
+
+    def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:
+        return env.render(env_index)
+
+    def rng_state(self, env: EnvBase) -> torch.Tensor:
+        return env._generator.get_state()
+
+    def set_rng_state(self, env: EnvBase, state: torch.Tensor) -> None:
+        env._generator.set_state(state)
+
+    def describe(self) -> str:
+        return f"{self.settings.name} (rware {self.settings.task}, {self.config.n_agents} agents, " \
+               f"{self.episode_length()}-step episodes)"

@@ -1,0 +1,144 @@
+"""The one seam between the training loop and any TorchRL multi-agent environment.
+
+An *environment family* (RWARE, MPE, VMAS, ...) is a subclass of :class:`EnvFamily` registered
+with :func:`register_family`. It turns its settings (a dataclass extending :class:`EnvSettings`,
+which is what a ``conf/env/*.yaml`` file fills in) into a batched TorchRL ``EnvBase`` and declares
+the optional capabilities the loop may use: per-step statistics, rendering, RNG state for exact
+resumes, whether observations are small integers (for compact replay), the episode length.
+
+Everything else the algorithms need — the agent group, observation shape and dtype, the number
+of discrete actions, the global ``"state"``, action masks, per-agent or shared done flags — is
+read from the environment's specs by :class:`~warehouse_marl.envs.spec_info.EnvInfo`.
+
+To add a family: subclass :class:`EnvFamily` in ``envs/<family>...``, give it a ``Settings``
+dataclass, decorate it with :func:`register_family`, and add a ``conf/env/<name>.yaml`` whose
+defaults list ``<family>_schema``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar
+
+import numpy as np
+import torch
+from torchrl.envs import EnvBase
+
+STATE_SOURCES = ("native", "concat", "none")
+
+
+@dataclass
+class EnvSettings:
+    """What every env config holds.
+
+    Attributes:
+        name: names the run and its directory (the config file's name in ``conf/env``).
+        family: which registered :class:`EnvFamily` builds the env (``rware``, ``mpe``, ``vmas``).
+        task: the family's task or scenario (``tiny-2ag``, ``simple_spread``, ``navigation``).
+        overrides: the family's parameters (a typed dataclass per family: a mistyped name is refused
+            naming the valid ones).
+        state: where a centralised algorithm's global ``"state"`` comes from: ``native`` (the env's
+            own), ``concat`` (the agents' observations concatenated, as EPyMARL does) or ``none``.
+        action_mask: emit ``(group, "action_mask")`` where the family supports it.
+    """
+
+    name: str = ""
+    family: str = ""
+    task: str = ""
+    overrides: Any = field(default_factory=dict)
+    state: str = "native"
+    action_mask: bool = False
+
+    def __post_init__(self) -> None:
+        if self.state not in STATE_SOURCES:
+            raise ValueError(f"env.state={self.state!r} is not valid; valid choices: {list(STATE_SOURCES)}")
+
+
+def set_parameters(overrides: Any) -> dict[str, Any]:
+    """The parameters a user actually set in a family's overrides dataclass (fields left at None dropped)."""
+    if isinstance(overrides, dict):
+        return {key: value for key, value in overrides.items() if value is not None}
+    return {f.name: getattr(overrides, f.name) for f in fields(overrides) if getattr(overrides, f.name) is not None}
+
+
+class EnvFamily(ABC):
+    """Builds one family's environments from its settings and declares what they can do.
+
+    Class attributes:
+        name: the family's registry name (``env.family``).
+        settings_class: the settings dataclass of the family (a subclass of :class:`EnvSettings`).
+        stats: names of per-step statistics the env writes under ``("stats", name)``, ``[*B, 1]``;
+            the loop sums them per episode and logs them (``train/<name>``, ``eval/<name>``).
+        native_state: whether the env can emit its own ``"state"`` (else ``state=native`` is an error).
+    """
+
+    name: ClassVar[str]
+    settings_class: ClassVar[type[EnvSettings]] = EnvSettings
+    stats: ClassVar[tuple[str, ...]] = ()
+    native_state: ClassVar[bool] = False
+
+    def __init__(self, settings: EnvSettings):
+        self.settings = settings
+        self.parameters = set_parameters(settings.overrides)
+
+    @abstractmethod
+    def make(self, num_envs: int, *, seed: int, device: torch.device | str, state: bool) -> EnvBase:
+        """A TorchRL env of batch ``[num_envs]`` seeded with ``seed``; with ``state=True`` it must emit a
+        root ``"state"`` when ``settings.state == "native"`` (``concat`` is added by the loop)."""
+
+    @abstractmethod
+    def episode_length(self) -> int:
+        """The longest episode (steps): evaluation runs this many steps."""
+
+    def integer_observations(self) -> bool:
+        """True when every observation value is a small non-negative integer (stored as uint8)."""
+        return False
+
+    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
+        """The team's reward ``[*B, 1]`` from the per-agent rewards ``[*B, n, 1]``: their sum by default.
+
+        A family whose agents all receive the same shared reward overrides this so that a shared
+        payment is counted once.
+        """
+        return reward.sum(-2)
+
+    # ------------------------------------------------------------------ optional capabilities
+    can_render: ClassVar[bool] = False
+
+    def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:
+        """An RGB frame ``[h, w, 3]`` uint8 of environment ``env_index`` (``can_render`` families)."""
+        raise NotImplementedError(f"the {self.name} family cannot render")
+
+    def rng_state(self, env: EnvBase) -> torch.Tensor | None:
+        """The env's random-number state for an exact resume, or None when it cannot be read."""
+        return None
+
+    def set_rng_state(self, env: EnvBase, state: torch.Tensor) -> None:
+        raise NotImplementedError
+
+    def describe(self) -> str:
+        return f"{self.settings.name} ({self.name}: {self.settings.task})"
+
+
+FAMILIES: dict[str, type[EnvFamily]] = {}
+
+
+def register_family(cls: type[EnvFamily]) -> type[EnvFamily]:
+    """Class decorator: make ``cls`` available as ``env.family=<cls.name>``."""
+    FAMILIES[cls.name] = cls
+    return cls
+
+
+def make_family(settings: EnvSettings) -> EnvFamily:
+    """The registered family named by ``settings.family``, built from ``settings``."""
+    import warehouse_marl.envs.families  # noqa: F401  (registers the shipped families)
+
+    if settings.family not in FAMILIES:
+        raise ValueError(f"env.family={settings.family!r} is not a registered environment family; valid "
+                         f"choices: {sorted(FAMILIES)}")
+    family = FAMILIES[settings.family]
+    if not isinstance(settings, family.settings_class):
+        raise ValueError(f"env settings of type {type(settings).__name__} do not fit family {family.name!r} "
+                         f"(expects {family.settings_class.__name__})")
+    return family(settings)
