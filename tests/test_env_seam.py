@@ -67,9 +67,9 @@ def test_batched_mpe_matches_torchrl_pettingzoo_wrapper():
         b["agents", "action"] = actions
         a_step, a = ours.step_and_maybe_reset(a)
         b_step, b = theirs.step_and_maybe_reset(b)
-        for key in (("agents", "observation"), ("agents", "reward"), ("agents", "done"), "done", "truncated", "state"):
-            torch.testing.assert_close(a_step["next", *((key,) if isinstance(key, str) else key)][0],
-                                       b_step["next", *((key,) if isinstance(key, str) else key)],
+        for key in (("agents", "observation"), ("agents", "reward"), ("agents", "done"), ("done",), ("truncated",),
+                    ("state",)):
+            torch.testing.assert_close(a_step[("next",) + key][0], b_step[("next",) + key],
                                        msg=f"{key} differs at step {step}")
         torch.testing.assert_close(a["agents", "observation"][0], b["agents", "observation"])
 
@@ -212,3 +212,28 @@ def test_vmas_through_the_seam(tmp_path):
               f"hydra.run.dir={tmp_path / algo}", cwd=tmp_path)
     with pytest.raises(ValueError, match="unknown VMAS scenario 'navigatoin'"):
         VmasFamily(VmasSettings(name="x", task="navigatoin"))
+
+
+def test_masac_learns_simple_spread(tmp_path):
+    """MASAC beats random play on simple_spread within a CI budget.
+
+    Random play scores about -81 per episode (benchmarks/mpe_references.py, 200 episodes) and a
+    constant action about -114; 100 greedy evaluation episodes have a standard error of ~2.
+    """
+    run_dir = tmp_path / "masac"
+    result = train("env=mpe_simple_spread", "algo=masac", "train.total_frames=12000", "train.eval_interval=12000",
+                   "train.gif=false", "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    final = float(result.stdout.split("greedy team return ")[1].split()[0])
+    assert final > -72, f"MASAC greedy team return {final:.1f} after 12k steps (random: -81)"
+
+
+def test_team_reward_counts_a_shared_delivery_once():
+    from warehouse_marl.envs.rware.family import RwareFamily, RwareOverrides, RwareSettings
+
+    reward = torch.tensor([[[1.0], [1.0]]])  # one delivery paid to both agents
+    shared = RwareFamily(RwareSettings(name="g", task="tiny-2ag", overrides=RwareOverrides(reward_type="global")))
+    assert shared.team_reward(reward).item() == 1.0
+    individual = RwareFamily(RwareSettings(name="i", task="tiny-2ag"))
+    assert individual.team_reward(torch.tensor([[[1.0], [0.0]]])).item() == 1.0
+    two_stage = RwareFamily(RwareSettings(name="t", task="tiny-2ag", overrides=RwareOverrides(reward_type="two_stage")))
+    assert two_stage.team_reward(torch.tensor([[[0.5], [0.5]]])).item() == 1.0
