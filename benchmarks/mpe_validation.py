@@ -12,7 +12,8 @@ references of ``benchmarks/mpe_references.py`` measured in the same units:
     python benchmarks/mpe_validation.py --seeds 3 --jobs 2              # all algorithms
     python benchmarks/mpe_validation.py --algos masac qmix --seeds 3 --out results/mpe
 
-Runs go to ``--out`` (config, metrics.csv and the learning curve are kept; checkpoints deleted);
+Runs go to ``--out`` (config, metrics.csv and the learning curve are kept; checkpoints, logs and
+absolute paths removed);
 an existing run directory is reused, not retrained, so an interrupted benchmark resumes.
 """
 
@@ -36,8 +37,9 @@ ALGORITHMS = ("masac", "qmix", "vdn", "iql", "ippo", "mappo")
 
 
 def train(algo: str, seed: int, run_dir: Path, extra: list[str]) -> None:
-    if (run_dir / "metrics.csv").is_file() and "eval/team_return" in (run_dir / "metrics.csv").read_text():
-        return  # finished earlier
+    if (run_dir / "learning_curve.png").is_file():  # written after the final evaluation: finished earlier
+        scrub(run_dir)
+        return
     if run_dir.exists():
         shutil.rmtree(run_dir)  # an interrupted run of this benchmark: start it again
     command = [sys.executable, "-m", "warehouse_marl.train", "env=mpe_simple_spread", f"algo={algo}", f"seed={seed}",
@@ -46,7 +48,19 @@ def train(algo: str, seed: int, run_dir: Path, extra: list[str]) -> None:
     result = subprocess.run(command, capture_output=True, text=True, env=env)
     if result.returncode != 0:
         raise RuntimeError(f"{algo} seed {seed} failed:\n{result.stderr[-2000:]}")
-    shutil.rmtree(run_dir / "checkpoints", ignore_errors=True)
+    scrub(run_dir)
+
+
+def scrub(run_dir: Path) -> None:
+    """Keep only small, machine-independent files: no checkpoints, logs or absolute paths."""
+    for name in ("checkpoints", ".hydra", "torchrl_csv"):
+        shutil.rmtree(run_dir / name, ignore_errors=True)
+    (run_dir / "train.log").unlink(missing_ok=True)
+    config = run_dir / "config.yaml"
+    if config.is_file():
+        lines = [f"run_dir: {run_dir.name}" if line.startswith("run_dir:") else line
+                 for line in config.read_text().splitlines()]
+        config.write_text("\n".join(lines) + "\n")
 
 
 def final_row(run_dir: Path) -> dict[str, float]:

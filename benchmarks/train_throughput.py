@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import platform
+import tempfile
 import time
 
 import torch
@@ -40,9 +41,10 @@ OFF_POLICY = ("qmix", "vdn", "iql", "masac")
 
 
 def measure(algo: str, overrides: list[str], batches: int) -> dict[str, float]:
+    run_dir = tempfile.mkdtemp(prefix="warehouse_marl_bench_")  # a fresh directory: runs are never overwritten
     with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
         cfg = compose(config_name="config", overrides=[f"algo={algo}", "logger=none", "train.progress_bar=false",
-                                                       "run_dir=/tmp/warehouse_marl_bench", *overrides])
+                                                       f"run_dir={run_dir}", *overrides])
     trainer = Trainer(to_settings(cfg))
     algo_cfg = trainer.config.algo
     fpb = algo_cfg.frames_per_batch
@@ -59,7 +61,7 @@ def measure(algo: str, overrides: list[str], batches: int) -> dict[str, float]:
         if index == warmup:
             start, updates_before = time.perf_counter(), trainer.learner.updates
         if trainer.parts.exploration is not None:
-            trainer.parts.exploration.step(batch.numel())
+            trainer.parts.exploration.set_frames((index + 1) * fpb)
         trainer.learner.learn(batch)
     elapsed = time.perf_counter() - start
     collector.shutdown()

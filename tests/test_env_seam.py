@@ -171,6 +171,11 @@ def test_every_algorithm_trains_on_mpe(algo, tmp_path):
         assert (run_dir / name).is_file(), name
     text = (run_dir / "metrics.csv").read_text()
     assert "eval/team_return" in text and "eval/agent_return" in text and "deliveries" not in text
+    if algo == "masac":  # the evaluation app rebuilds an MPE run from its checkpoint
+        result = subprocess.run([sys.executable, "-m", "warehouse_marl.evaluate", f"checkpoint={run_dir}", "episodes=3",
+                                 f"gif={tmp_path / 'eval.gif'}"], capture_output=True, text=True, timeout=300)
+        assert result.returncode == 0, result.stderr[-2000:]
+        assert "eval/agent_return=" in result.stdout and (tmp_path / "eval.gif").is_file()
 
 
 def test_mpe_with_gru_agents(tmp_path):

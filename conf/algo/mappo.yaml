@@ -3,6 +3,7 @@ defaults:
 name: mappo
 lr: 5e-4
 gamma: 0.99
+reward: individual  # or team: every agent is trained on the team reward
 num_envs: 512
 frames_per_batch: 25600  # 50 steps of 512 warehouses
 epochs: 4

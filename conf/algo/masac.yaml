@@ -3,6 +3,7 @@ defaults:
 name: masac
 lr: 5e-4
 gamma: 0.99
+reward: individual  # or team: every agent is trained on the team reward
 num_envs: 64
 frames_per_batch: 640  # 10 steps of 64 warehouses
 buffer_size: 200000

@@ -3,6 +3,7 @@ defaults:
 name: qmix
 lr: 5e-4
 gamma: 0.99
+reward: team  # a mixer regresses one team value: team only
 num_envs: 64
 frames_per_batch: 640  # 10 steps of 64 warehouses
 buffer_size: 200000

@@ -1,15 +1,20 @@
 # @package _global_
-# MASAC on simple_spread, as the paper's validation: lr 3e-4, gamma 0.99, tau 0.005, buffer 50k,
-# batch 128, learning after 1,000 steps; 30k environment steps.
+# MASAC on simple_spread, the paper's validation budget of 30k environment steps. Tuned here (see
+# benchmarks/README.md): gamma 0.95 for 25-step episodes, initial temperature 0.2 annealed towards
+# half the maximum entropy, lr 1e-3, batches of 128, 16 updates per 128 collected frames, 128-wide
+# critics (the paper's 256-wide ones cost 4x per update and learned no faster).
 algo:
-  lr: 3e-4
-  num_envs: 8
-  frames_per_batch: 64
+  lr: 1e-3
+  gamma: 0.95
+  num_envs: 16
+  frames_per_batch: 128
   buffer_size: 50_000
   batch_size: 128
-  updates_per_batch: 8
+  updates_per_batch: 16
   warmup_frames: 1000
   target_tau: 0.005
+  alpha_init: 0.2
+  target_entropy_weight: 0.5
 train:
   total_frames: 30_000
   log_interval: 3_000
@@ -18,4 +23,4 @@ train:
   checkpoint_interval: 30_000
 model:
   hidden: [128, 128]
-  critic_hidden: [256, 256]
+  critic_hidden: [128, 128]

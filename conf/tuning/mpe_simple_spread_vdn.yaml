@@ -1,8 +1,9 @@
 # @package _global_
-# Value decomposition on simple_spread (25-step episodes): 8 envs, one update of 256 transitions
+# Value decomposition on simple_spread (25-step episodes, gamma 0.95): 8 envs, one update of 256 transitions
 # per 16 collected, epsilon 1 -> 0.05 over the first 50k of 200k environment steps.
 algo:
   lr: 5e-4
+  gamma: 0.95
   num_envs: 8
   frames_per_batch: 64
   buffer_size: 100_000

@@ -34,7 +34,8 @@ class AlgorithmParts:
         prepare: maps a collected batch ``[num_envs, T]`` to what the loss expects (e.g. adds a team
             reward); applied before storing (off-policy) or learning (on-policy).
         target_updater: a TorchRL ``SoftUpdate`` / ``HardUpdate``, stepped after every update.
-        exploration: a module with ``step(frames)`` (e.g. ``EGreedyModule``), stepped per batch.
+        exploration: a module with ``set_frames(frames)`` (e.g. ``FrameEGreedy``): the loop gives it
+            the run's frame count after every batch and after a resume.
         extra_metrics: called after each batch for algorithm-specific scalars (epsilon, alpha, ...).
         sequence_replay: ``(seq_len, sequences_per_update)`` for recurrent agents, which learn from
             replayed sequences instead of single transitions.
@@ -48,7 +49,7 @@ class AlgorithmParts:
     greedy_policy: TensorDictModuleBase
     off_policy: bool
     loss_terms: tuple[str, ...]
-    prepare: Callable[[TensorDictBase], TensorDictBase] = lambda batch: batch
+    prepare: Prepare = lambda batch: batch
     target_updater: Any = None
     exploration: Any = None
     extra_metrics: Callable[[], dict[str, float]] = field(default=lambda: {})
@@ -57,6 +58,7 @@ class AlgorithmParts:
 
 
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]
+Prepare = Callable[[TensorDictBase], TensorDictBase]
 ALGORITHMS: dict[str, Builder] = {}
 NEEDS_STATE: set[str] = set()
 
@@ -112,3 +114,62 @@ def per_agent_done_step(env: EnvInfo) -> Callable[[TensorDictBase], TensorDictBa
         return batch
 
     return copy_root_done
+
+
+# ``algo.reward``: what the agents are trained on.
+REWARDS = ("team", "individual")
+# These regress one mixed team value onto one team reward: they have no individual choice.
+MIXED = ("qmix", "vdn")
+
+
+def default_reward(algorithm: str) -> str:
+    """``team`` for the mixers (qmix, vdn), ``individual`` for the per-agent learners."""
+    return "team" if algorithm in MIXED else "individual"
+
+
+def check_reward(algorithm: str, reward: str) -> None:
+    """Raise a ValueError naming the choices unless ``reward`` is valid for ``algorithm``."""
+    if reward not in REWARDS:
+        raise ValueError(f"algo.reward={reward!r} is not valid; valid choices: {sorted(REWARDS)}")
+    if algorithm in MIXED and reward != "team":
+        raise ValueError(f"algo.reward={reward!r} is not possible for {algorithm}: its mixer regresses one team "
+                         f"value onto one team reward, so it needs algo.reward=team (iql learns from individual "
+                         f"rewards)")
+
+
+def broadcast_team_reward_step(env: EnvInfo) -> Prepare:
+    """A ``prepare`` step replacing every agent's ``("next", group, "reward")`` ``[*B, n, 1]`` by the
+    team reward (``env.team_reward`` of the agents' rewards, ``[*B, 1]``), copied to each agent."""
+    reward_key = ("next",) + env.keys.reward
+
+    def broadcast(batch: TensorDictBase) -> TensorDictBase:
+        team = env.team_reward(batch.get(reward_key))  # [*B, 1]
+        # clone: in a stride-0 view, an in-place write to one agent's reward would change them all
+        batch.set(reward_key, team.unsqueeze(-2).expand(*team.shape[:-1], env.n_agents, 1).clone())
+        return batch
+
+    return broadcast
+
+
+def reward_step(env: EnvInfo, algorithm: str, reward: str) -> Prepare:
+    """The ``prepare`` step that puts ``algo.reward`` where ``algorithm``'s loss reads it.
+
+    * qmix, vdn (``team`` only): the team reward ``("next", "reward")`` ``[*B, 1]`` is added.
+    * iql, ippo, mappo, masac read ``("next", group, "reward")`` ``[*B, n, 1]``: ``individual``
+      keeps the env's per-agent rewards, ``team`` gives every agent the team reward.
+    """
+    check_reward(algorithm, reward)
+    if algorithm in MIXED:
+        return team_reward_step(env)
+    return broadcast_team_reward_step(env) if reward == "team" else (lambda batch: batch)
+
+
+def chain(*steps: Prepare) -> Prepare:
+    """One ``prepare`` step running ``steps`` in order."""
+
+    def prepare(batch: TensorDictBase) -> TensorDictBase:
+        for step in steps:
+            batch = step(batch)
+        return batch
+
+    return prepare

@@ -5,7 +5,9 @@
   and id (``MAPPOLoss``).
 
 Both use TorchRL's ``MultiAgentGAE`` (per-agent rewards, team-level done flags broadcast to the
-agents) and, with an action mask, a ``MaskedCategorical`` actor.
+agents: a truncated step bootstraps from its next observation's value, a terminated one does not)
+and, with an action mask, a ``MaskedCategorical`` actor. ``algo.reward=team`` trains every agent on
+the team reward.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from torchrl.modules import MaskedCategorical, ProbabilisticActor
 from torchrl.objectives import ValueEstimators
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
-from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register, reward_step
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, make_agent_network
 
@@ -71,6 +73,7 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         greedy_policy=actor,
         off_policy=False,
         loss_terms=("loss_objective", "loss_critic", "loss_entropy"),
+        prepare=reward_step(env, algo.name, algo.reward),
     )
 
 

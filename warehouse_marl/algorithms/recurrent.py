@@ -10,7 +10,8 @@
   of the sequence when that step continues the episode (the same observation), and from one more
   GRU step otherwise (the window's last step, episode ends), so a truncated episode bootstraps
   from its own last observation and the common case costs no extra GRU step;
-* targets are TD(0) or TD(λ) (TorchRL's vectorised ``td_lambda_return_estimate``), with double Q.
+* targets are TD(0) or TD(λ) (TorchRL's vectorised ``td_lambda_return_estimate``), with or without
+  double Q; the greedy next action is chosen among those ``("next", group, "action_mask")`` allows.
 """
 
 from __future__ import annotations
@@ -63,6 +64,7 @@ class RecurrentDecompositionLoss(DecompositionLoss):
                  stored_hidden: bool = True, reuse_next_hidden: bool = True, **kwargs):
         super().__init__(*args, **kwargs)
         self.env_keys = env_info.keys
+        self.action_mask = env_info.action_mask  # the greedy next action must be an allowed one
         self.burn_in, self.td_lambda, self.stored_hidden = burn_in, td_lambda, stored_hidden
         # False runs one extra GRU step for every next observation (same result, slower; for tests).
         self.reuse_next_hidden = reuse_next_hidden
@@ -118,7 +120,8 @@ class RecurrentDecompositionLoss(DecompositionLoss):
 
     @torch.no_grad()
     def targets(self, tensordict: TensorDictBase) -> torch.Tensor:
-        """TD targets for the steps after burn-in, ``[N, L - burn_in, ...]`` (exposed for tests)."""
+        """TD targets for the steps after burn-in, ``[N, L - burn_in, 1]`` (qmix, vdn) or
+        ``[N, L - burn_in, n, 1]`` (iql), from ``[N, L]`` sequences (see the class docstring)."""
         return self._targets(tensordict, self._unroll(tensordict, self.local_value_network_params))
 
     @torch.no_grad()
@@ -127,14 +130,13 @@ class RecurrentDecompositionLoss(DecompositionLoss):
         next_td = td.get("next")[:, burn:]
         target_hidden = self._unroll(td, self.target_local_value_network_params)[:, burn:]
         target_q = self._next_values(td[:, burn:], target_hidden, self.target_local_value_network_params)
-        if self.double_q:
-            online_q = self._next_values(td[:, burn:], online_hidden[:, burn:], self.local_value_network_params)
-            mask = next_td.get(self.env_keys.action_mask, None)
-            if mask is not None:
-                online_q = online_q.masked_fill(~mask, float("-inf"))
-            greedy = online_q.argmax(-1, keepdim=True)
+        if self.double_q:  # the online network chooses, the target network evaluates
+            chooser = self._next_values(td[:, burn:], online_hidden[:, burn:], self.local_value_network_params)
         else:
-            greedy = target_q.argmax(-1, keepdim=True)
+            chooser = target_q
+        if self.action_mask:  # [N, L, n, A] bool; a masked action can never be the greedy one
+            chooser = chooser.masked_fill(~next_td.get(self.env_keys.action_mask), float("-inf"))
+        greedy = chooser.argmax(-1, keepdim=True)
         next_value = self._mix(next_td, target_q.gather(-1, greedy), self.target_mixer_network_params)
         reward = next_td.get(keys.reward)
         terminated = next_td.get(keys.terminated)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import DiscreteSACLoss, SoftUpdate, ValueEstimators
 
-from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, per_agent_done_step, register
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, chain, per_agent_done_step, register, reward_step
 from warehouse_marl.algorithms.ppo import make_categorical_actor
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork
@@ -27,7 +27,8 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
                            num_qvalue_nets=2, alpha_init=algo.alpha_init,
                            target_entropy_weight=algo.target_entropy_weight, delay_qvalue=True,
                            loss_function=algo.loss_function)
-    # Per-agent rewards and per-agent copies of the team done flags.
+    # Per-agent rewards (each agent's own, or the team's: algo.reward) and per-agent copies of the
+    # team done flags.
     loss.set_keys(action=keys.action, action_value=keys.action_value, reward=keys.reward, done=keys.done,
                   terminated=keys.terminated)
     loss.make_value_estimator(ValueEstimators.TD0, gamma=algo.gamma)
@@ -37,7 +38,7 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         greedy_policy=actor,
         off_policy=True,
         loss_terms=("loss_actor", "loss_qvalue", "loss_alpha"),
-        prepare=per_agent_done_step(env),
+        prepare=chain(per_agent_done_step(env), reward_step(env, "masac", algo.reward)),
         target_updater=SoftUpdate(loss, tau=algo.target_tau),
         extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
     )

@@ -8,10 +8,10 @@ that is regressed onto a TD target:
 * VDN: TorchRL's ``VDNMixer`` (a sum), team reward;
 * IQL: no mixing — every agent regresses its own Q-value onto its own reward.
 
-Exploration is TorchRL's ``EGreedyModule`` with a linear schedule; targets come from a target
-network updated by ``HardUpdate`` (every ``target_update_interval`` updates) or ``SoftUpdate``.
-:class:`DecompositionLoss` adds double Q-learning (online argmax, target evaluation) to
-``QMixerLoss``.
+Exploration is TorchRL's ``EGreedyModule`` with ε a pure function of the frame count
+(:class:`FrameEGreedy`); targets come from a target network updated by ``HardUpdate`` (every
+``target_update_interval`` updates) or ``SoftUpdate``. :class:`DecompositionLoss` adds double
+Q-learning (online argmax, target evaluation) to ``QMixerLoss``.
 """
 
 from __future__ import annotations
@@ -29,19 +29,57 @@ from torchrl.objectives.utils import distance_loss
 from warehouse_marl.algorithms.base import (
     AlgorithmParts,
     EnvInfo,
+    chain,
     per_agent_done_step,
     register,
-    team_reward_step,
+    reward_step,
 )
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import MonotonicMixer, make_agent_network
 
 
+def epsilon_at(frames: int, eps_start: float, eps_end: float, anneal_frames: int) -> float:
+    """ε after ``frames`` collected frames: linear from ``eps_start`` (frame 0) to ``eps_end`` (frame
+    ``anneal_frames``), then ``eps_end``; ``anneal_frames <= 0`` means ``eps_end`` from the start."""
+    if anneal_frames <= 0 or frames >= anneal_frames:
+        return eps_end
+    return eps_start + (eps_end - eps_start) * frames / anneal_frames
+
+
+class FrameEGreedy(EGreedyModule):
+    """TorchRL's ``EGreedyModule`` (masked random actions) with ε set from the frame count.
+
+    ``EGreedyModule.step(frames)`` subtracts a float32 decrement once per frame; near ε = 1 the
+    decrement (1.9e-7 for a 5M-frame anneal) is rounded to float32 spacing (6e-8) at every
+    subtraction, which stretched a 5M-frame anneal to 5,228,014 frames (ε 0.094 instead of 0.05
+    at 5M). Here ε is :func:`epsilon_at` of the run's frame count, computed in float64 and written
+    to the module's ``eps`` buffer: it depends on nothing but the frame count, so a resumed run has
+    the ε of its frame count.
+    """
+
+    def __init__(self, spec, eps_start: float, eps_end: float, anneal_frames: int, **kwargs):
+        super().__init__(spec, eps_init=float(eps_start), eps_end=float(eps_end),
+                         annealing_num_steps=max(1, anneal_frames), **kwargs)
+        self.schedule = (float(eps_start), float(eps_end), int(anneal_frames))
+        self.frames = 0
+
+    def set_frames(self, frames: int) -> None:
+        """Set ε for a run that has collected ``frames`` frames."""
+        self.frames = int(frames)
+        self.eps.fill_(epsilon_at(self.frames, *self.schedule))
+
+    def step(self, frames: int = 1) -> None:
+        """``frames`` more frames collected (``EGreedyModule``'s interface, for loops that count none)."""
+        self.set_frames(self.frames + frames)
+
+
 class DecompositionLoss(QMixerLoss):
-    """``QMixerLoss`` with an optional double-Q target.
+    """``QMixerLoss`` with an optional double-Q target, exposed as :meth:`targets`.
 
     With ``double_q=True`` the greedy next action comes from the online network and is evaluated
-    by the target network (van Hasselt et al.); with False this is ``QMixerLoss`` unchanged.
+    by the target network (van Hasselt et al.); with False the target is ``QMixerLoss``'s own (the
+    target network's greedy value). Both choose among the actions allowed by
+    ``("next", group, "action_mask")`` when the Q network has a mask (its ``QValueModule`` reads it).
     """
 
     def __init__(self, *args, double_q: bool = True, gamma: float = 0.99, keys: dict | None = None, **kwargs):
@@ -53,8 +91,6 @@ class DecompositionLoss(QMixerLoss):
         self.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
-        if not self.double_q:
-            return super().forward(tensordict)
         keys = self.tensor_keys
         td = tensordict.clone(False)
         with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
@@ -64,17 +100,25 @@ class DecompositionLoss(QMixerLoss):
         with self.mixer_network_params.to_module(self.mixer_network, preserve_module_state=False):
             self.mixer_network(td)
         prediction = td.get(keys.global_value).squeeze(-1)
-        target = self._double_q_target(tensordict).squeeze(-1)
+        target = self.targets(tensordict).squeeze(-1)
         with torch.no_grad():
             tensordict.set(keys.priority, (prediction - target).pow(2).unsqueeze(-1), inplace=True)
         return TensorDict({"loss": distance_loss(prediction, target, self.loss_function).mean()}, [])
 
     @torch.no_grad()
+    def targets(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """TD(0) targets ``r + gamma * (1 - terminated) * V(next)``, shaped as the mixer's output:
+        ``[*B, 1]`` (qmix, vdn: root ``("next", "reward" | "terminated")``) or ``[*B, n, 1]`` (iql:
+        per-agent keys). A truncated step (done, not terminated) bootstraps from its next observation."""
+        if self.double_q:
+            return self._double_q_target(tensordict)
+        return self.value_estimator.value_estimate(tensordict.clone(False), target_params=self._cached_target_params)
+
     def _double_q_target(self, tensordict: TensorDictBase) -> torch.Tensor:
         keys = self.tensor_keys
         next_td = tensordict.get("next").clone(False)
         with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
-            greedy = self.local_value_network(next_td.clone(False)).get(keys.action)
+            greedy = self.local_value_network(next_td.clone(False)).get(keys.action)  # masked argmax
         with self.target_local_value_network_params.to_module(self.local_value_network,
                                                               preserve_module_state=False):
             self.local_value_network(next_td)
@@ -123,9 +167,9 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
     loss_keys = {"action": keys.action, "action_value": keys.action_value, "local_value": local_value}
     if mixer == "iql":  # per-agent values, rewards and done flags
         loss_keys.update(global_value=local_value, reward=keys.reward, done=keys.done, terminated=keys.terminated)
-        prepare = per_agent_done_step(env)
+        prepare = chain(per_agent_done_step(env), reward_step(env, mixer, algo.reward))
     else:
-        prepare = team_reward_step(env)
+        prepare = reward_step(env, mixer, algo.reward)
     common = dict(delay_value=True, action_space="categorical", loss_function=algo.loss_function,
                   double_q=algo.double_q, gamma=algo.gamma, keys=loss_keys)
     if recurrent:
@@ -145,9 +189,8 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
     else:
         raise ValueError(f"target_update must be 'hard' or 'soft', got {algo.target_update!r}")
     action_spec = Categorical(env.n_actions, shape=(env.n_agents,), dtype=torch.int64, device=env.device)
-    greedy = EGreedyModule(action_spec, eps_init=algo.eps_start, eps_end=algo.eps_end,
-                           annealing_num_steps=max(1, algo.eps_anneal_frames), action_key=keys.action,
-                           action_mask_key=keys.action_mask if env.action_mask else None)
+    greedy = FrameEGreedy(action_spec, algo.eps_start, algo.eps_end, algo.eps_anneal_frames, action_key=keys.action,
+                          action_mask_key=keys.action_mask if env.action_mask else None)
     return AlgorithmParts(
         loss=loss,
         collection_policy=TensorDictSequential(q_network, greedy),

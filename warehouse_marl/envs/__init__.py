@@ -48,7 +48,7 @@ __all__ = [
 
 def __getattr__(name: str):
     if name == "RwareParallelEnv":  # needs pettingzoo + gymnasium: loaded on first use
-        from warehouse_marl.envs.rware.pettingzoo_env import RwareParallelEnv
+        from warehouse_marl.envs import rware
 
-        return RwareParallelEnv
+        return rware.RwareParallelEnv
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

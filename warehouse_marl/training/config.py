@@ -12,6 +12,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from warehouse_marl.algorithms.base import check_reward, default_reward
 from warehouse_marl.envs import families  # noqa: F401  (registers the env families and their schemas)
 from warehouse_marl.envs.seam import FAMILIES, EnvSettings
 from warehouse_marl.training.metrics import LOGGERS
@@ -56,8 +57,15 @@ class AlgoSettings:
     gamma: float = 0.99
     num_envs: int = 64  # warehouses stepped together by the collector
     frames_per_batch: int = 6400  # collected per iteration: num_envs x steps
+    # What the agents are trained on: "team" (the env family's team reward; every agent gets it
+    # unless a mixer regresses one team value) or "individual" (each agent's own reward).
+    # None: the algorithm's default, team for qmix / vdn and individual for the others.
+    reward: str | None = None
 
     def __post_init__(self) -> None:
+        if self.reward is None:
+            self.reward = default_reward(self.name)
+        check_reward(self.name, self.reward)
         _positive("algo", lr=self.lr, max_grad_norm=self.max_grad_norm, frames_per_batch=self.frames_per_batch,
                   num_envs=self.num_envs)
         if self.frames_per_batch % self.num_envs:

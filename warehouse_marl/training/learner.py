@@ -123,6 +123,7 @@ class Learner:
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = state["updates"]
         if self.parts.exploration is not None and "exploration" in state:
+            # (the Trainer then sets ε from the resumed frame count: ε depends on nothing else)
             self.parts.exploration.load_state_dict(state["exploration"])
         if "target_counter" in state:
             self.parts.target_updater.counter = state["target_counter"]

@@ -89,6 +89,7 @@ class Trainer:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         if config.resume:
             self._resume(config.resume)
+        self._set_exploration()  # ε of the frame count: eps_start, or a resumed run's own ε
         OmegaConf.save(OmegaConf.structured(config), self.run_dir / "config.yaml")
 
     # ------------------------------------------------------------------ checkpoints
@@ -170,12 +171,11 @@ class Trainer:
                 frames = batch.numel()
                 for name, values in self.tracker.update(batch).items():
                     finished_episodes.setdefault(name, []).extend(values)
-                if self.parts.exploration is not None:
-                    self.parts.exploration.step(frames)
                 losses = self.learner.learn(batch)
                 if losses:
                     window_losses.append(losses)
                 self.frames += frames
+                self._set_exploration()  # for the next batch's collection
                 self.batches += 1
                 window_frames += frames
                 metrics.advance(frames)
@@ -209,6 +209,11 @@ class Trainer:
         finally:
             self._tick()
             collector.shutdown()
+
+    def _set_exploration(self) -> None:
+        """Give the exploration module (if any) the run's frame count: ε is a function of it alone."""
+        if self.parts.exploration is not None:
+            self.parts.exploration.set_frames(self.frames)
 
     def _tick(self) -> None:
         """Wall time of the run so far (including the time before a resume)."""

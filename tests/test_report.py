@@ -1,0 +1,238 @@
+"""warehouse-marl-report: run discovery, the aggregated numbers and their CIs (checked against a plain
+NumPy stratified bootstrap), probability of improvement, the paper column, error paths, and one real
+pair of training runs through the CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.stats
+from omegaconf import OmegaConf
+
+pytest.importorskip("rliable")
+
+from warehouse_marl.reporting.aggregate import aggregate, bootstrap, seeded_numpy  # noqa: E402
+from warehouse_marl.reporting.cli import main  # noqa: E402
+from warehouse_marl.reporting.paper import paper_figure  # noqa: E402
+from warehouse_marl.reporting.runs import load_runs  # noqa: E402
+
+REPS = 300  # enough for the checks; the CLI's default is 2000
+
+
+def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: int = 0, max_steps: int | None = 100,
+              task: str = "tiny-2ag", total_frames: int = 2000, last_frames: int = 2000, evals: bool = True,
+              model: str = "mlp", experiment: str | None = None) -> Path:
+    """A run directory as the trainer writes it: evaluations at half time (final / 2) and at the end (final)."""
+    run = root / name
+    run.mkdir(parents=True)
+    config = {"env": {"name": task.replace("-", "_"), "family": "rware", "task": task,
+                      "overrides": {"max_steps": max_steps}},
+              "algo": {"name": algo}, "model": {"name": model}, "seed": seed, "train": {"total_frames": total_frames}}
+    OmegaConf.save(OmegaConf.create(config), run / "config.yaml")
+    if experiment:
+        (run / ".hydra").mkdir()
+        OmegaConf.save(OmegaConf.create([f"experiment={experiment}", f"seed={seed}"]), run / ".hydra" / "overrides.yaml")
+    columns = ["frames", "train/wall_time", "train/team_return", "eval/team_return", "eval/agent_return"]
+    half = last_frames // 2
+    rows = [{"frames": half, "train/wall_time": 5.0, "train/team_return": 0.1},
+            {"frames": last_frames, "train/wall_time": 10.0 + seed, "train/team_return": 0.2}]
+    if evals:
+        rows.insert(1, {"frames": half, "eval/team_return": final / 2, "eval/agent_return": final / 4})
+        rows.append({"frames": last_frames, "train/wall_time": 11.0 + seed, "eval/team_return": final,
+                     "eval/agent_return": final / 2})
+    with open(run / "metrics.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+    return run
+
+
+def report(*args: str) -> None:
+    assert main([*map(str, args), "--reps", str(REPS)]) == 0
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def numpy_stratified_bootstrap(scores: np.ndarray, statistic, reps: int, seed: int) -> tuple[float, float]:
+    """Percentile bootstrap resampling runs with replacement within each task (column), drawing the
+    indices the way rliable does: one runs x tasks index matrix per replication from NumPy's seeded RNG."""
+    rng = np.random.RandomState(seed)
+    n_runs, n_tasks = scores.shape
+    stats = []
+    for _ in range(reps):
+        rows = rng.choice(n_runs, size=(n_runs, n_tasks), replace=True)
+        stats.append(statistic(scores[rows, np.arange(n_tasks)]))
+    low, high = np.percentile(stats, [2.5, 97.5])
+    return low, high
+
+
+def iqm(scores: np.ndarray) -> float:
+    return scipy.stats.trim_mean(scores, 0.25, axis=None)
+
+
+# (a) the aggregated numbers in the CSV and JSON
+def test_mean_iqm_and_per_seed_values(tmp_path):
+    for seed, final in enumerate([1.0, 2.0, 3.0, 10.0]):
+        write_run(tmp_path / "runs", f"qmix_s{seed}", final, seed=seed)
+    for seed, final in enumerate([0.5, 0.25]):
+        write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, model="mlp", experiment="quick")
+    report(tmp_path / "runs", "--out", tmp_path / "out")
+    rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
+    assert set(rows) == {"qmix", "ippo [quick]"}
+    qmix = rows["qmix"]
+    assert float(qmix["mean"]) == pytest.approx(4.0) and float(qmix["iqm"]) == pytest.approx(2.5)  # mean of 2, 3
+    assert qmix["seeds"] == "0;1;2;3" and [float(v) for v in qmix["final_returns"].split(";")] == [1, 2, 3, 10]
+    assert float(qmix["mean_low"]) <= 4.0 <= float(qmix["mean_high"]) and float(qmix["iqm_low"]) < float(qmix["iqm_high"])
+    assert qmix["episode_length"] == "100" and qmix["final_frames_max"] == "2000" and qmix["cut_short_seeds"] == ""
+    assert float(qmix["wall_time_mean_s"]) == pytest.approx(np.mean([11, 12, 13, 14]))
+    assert float(rows["ippo [quick]"]["mean"]) == pytest.approx(0.375)
+
+    data = json.loads((tmp_path / "out" / "aggregate.json").read_text())
+    (section,) = data["sections"]
+    assert section["protocol"] == "100-step episodes"
+    variant = next(v for v in section["variants"] if v["variant"] == "qmix")
+    assert variant["iqm"] == pytest.approx(2.5) and variant["mean"] == pytest.approx(4.0)
+    assert [run["final_return"] for run in variant["runs"]] == [1.0, 2.0, 3.0, 10.0]
+    curve = next(c for c in section["curves"] if c["variant"] == "qmix")
+    assert curve["frames"] == [1000, 2000] and curve["mean"] == pytest.approx([2.0, 4.0])
+    assert data["settings"]["reps"] == REPS and data["skipped"] == []
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "| qmix | 4 | 2.50 [" in text and "0: 1.00, 1: 2.00, 2: 3.00, 3: 10.00" in text
+    assert (tmp_path / "out" / "curves_tiny_2ag_100steps.png").stat().st_size > 0
+
+    # the same input and seed give the same report
+    report(tmp_path / "runs", "--out", tmp_path / "again")
+    assert (tmp_path / "again" / "aggregate.csv").read_text() == (tmp_path / "out" / "aggregate.csv").read_text()
+
+
+# (b) the CI math
+@pytest.mark.parametrize("statistic", [np.mean, iqm], ids=["mean", "iqm"])
+def test_rliable_ci_matches_a_numpy_stratified_bootstrap(statistic):
+    from rliable import library, metrics
+
+    rliable_statistic = {np.mean: metrics.aggregate_mean, iqm: metrics.aggregate_iqm}[statistic]
+    one_task = np.array([[0.0], [1.0], [1.5], [4.0], [9.0]])
+    interval = bootstrap(lambda s: np.array([rliable_statistic(s)]), one_task, reps=500, seed=7)
+    assert interval.value == pytest.approx(statistic(one_task))
+    assert (interval.low, interval.high) == pytest.approx(numpy_stratified_bootstrap(one_task, statistic, 500, 7))
+    two_tasks = np.array([[0.0, 10.0], [1.0, 12.0], [2.0, 11.0], [5.0, 20.0]])
+    with seeded_numpy(3):
+        _, ci = library.get_interval_estimates({"x": two_tasks}, lambda s: np.array([rliable_statistic(s)]), reps=400)
+    assert ci["x"][:, 0] == pytest.approx(numpy_stratified_bootstrap(two_tasks, statistic, 400, 3))
+
+
+def test_ci_collapses_when_every_seed_is_equal_and_the_global_rng_is_left_alone():
+    state = np.random.get_state()[1].copy()
+    same = np.full((4, 1), 2.5)
+    for func in (lambda s: np.array([np.mean(s)]), lambda s: np.array([iqm(s)])):
+        interval = bootstrap(func, same, reps=200, seed=0)
+        assert (interval.value, interval.low, interval.high) == (2.5, 2.5, 2.5)
+    assert (np.random.get_state()[1] == state).all()
+
+
+# (c) probability of improvement
+def test_probability_of_improvement(tmp_path):
+    for seed, final in enumerate([5.0, 6.0, 7.0]):
+        write_run(tmp_path, f"qmix_s{seed}", final, seed=seed)
+    for seed, final in enumerate([1.0, 2.0, 3.0]):
+        write_run(tmp_path, f"ippo_s{seed}", final, algo="ippo", seed=seed)
+        write_run(tmp_path, f"vdn_s{seed}", final, algo="vdn", seed=seed)
+    runs, _ = load_runs([tmp_path])
+    (section,) = aggregate(runs, reps=REPS)
+    pairs = {(i.x, i.y): i for i in section.improvements}
+    assert len(pairs) == 3
+    best = pairs[("qmix", "ippo")]
+    assert best.highlighted and (best.probability.value, best.probability.low, best.probability.high) == (1.0, 1.0, 1.0)
+    assert pairs[("qmix", "vdn")].probability.value == 1.0 and not pairs[("qmix", "vdn")].highlighted
+    assert pairs[("ippo", "vdn")].probability.value == 0.5  # identical sets
+
+    # QMIX vs IPPO is reported as P(QMIX > IPPO) even where IPPO ranks first, and in bold
+    for seed, final in enumerate([0.0, 0.5]):
+        write_run(tmp_path / "low", f"qmix_s{seed}", final, seed=seed)
+        write_run(tmp_path / "low", f"ippo_s{seed}", final + 1, algo="ippo", seed=seed)
+    report(tmp_path / "low", "--out", tmp_path / "out")
+    (row,) = read_csv(tmp_path / "out" / "improvement.csv")
+    assert (row["x"], row["y"], float(row["probability"]), row["highlighted"]) == ("qmix", "ippo", 0.0, "True")
+    assert "| **qmix** | **ippo** | **0.00 [" in (tmp_path / "out" / "report.md").read_text()
+
+
+# (d) the paper column matches task, protocol and algorithm
+def test_paper_number_only_under_the_papers_protocol(tmp_path):
+    assert paper_figure("tiny-2ag", 100, "qmix").team_return == 3.25
+    assert paper_figure("tiny-2ag", 500, "qmix") is None and paper_figure("tiny-2ag", 100, "vdn") is None
+    write_run(tmp_path / "runs", "qmix_100", 3.0, max_steps=100)
+    write_run(tmp_path / "runs", "qmix_500", 9.0, max_steps=None)  # null: rware's default 500
+    write_run(tmp_path / "runs", "gru_100", 2.0, model="gru")
+    report(tmp_path / "runs", "--out", tmp_path / "out")
+    rows = {(row["episode_length"], row["variant"]): row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
+    assert rows[("100", "qmix")]["paper_team_return"] == "3.25" and rows[("100", "qmix")]["paper_steps"] == "20000000"
+    assert rows[("100", "qmix+gru")]["paper_team_return"] == "3.25"
+    assert rows[("500", "qmix")]["paper_team_return"] == ""
+    text = (tmp_path / "out" / "report.md").read_text()
+    (row_500,) = [line for line in text.splitlines() if line.startswith("| qmix | 1 | 9.00 [9.00, 9.00] |")]
+    assert row_500.endswith("| — |")
+    assert "3.25 (20M steps) |" in text[:text.index("500-step episodes\n")]
+    assert "random 0.05" in text
+
+
+# (e) bad input
+def test_error_paths(tmp_path, capsys):
+    def fails(*args: str) -> str:
+        with pytest.raises(SystemExit) as exit_info:
+            main(["--reps", "20", *map(str, args)])  # a later --reps wins
+        assert exit_info.value.code == 2
+        return capsys.readouterr().err
+
+    assert "no such directory" in fails(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    assert "no run directories" in fails(tmp_path / "empty")
+    write_run(tmp_path / "bad", "no_evals", 1.0, evals=False)
+    error = fails(tmp_path / "bad")
+    assert "no usable runs" in error and "no evaluation rows" in error
+
+    good = write_run(tmp_path / "runs", "qmix_s0", 1.0, last_frames=1000)  # cut short: 1000 of 2000
+    write_run(tmp_path / "runs", "no_evals", 1.0, evals=False)
+    (tmp_path / "runs" / "broken").mkdir()
+    (tmp_path / "runs" / "broken" / "config.yaml").write_text("algo: {name: qmix}\n")
+    (tmp_path / "runs" / "broken" / "metrics.csv").write_text("frames,eval/team_return\n10,1\n")
+    before = {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("*")}
+    assert "inside the run directory" in fails(tmp_path / "runs", "--out", good / "report")
+    report(tmp_path / "runs", "--out", tmp_path / "out")
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "## Skipped runs" in text and "no_evals`: no evaluation rows" in text and "broken`: config.yaml has no env.task" in text
+    assert "0: 1.00 †" in text and "1,000 of 2,000 frames" in text
+    assert len(json.loads((tmp_path / "out" / "aggregate.json").read_text())["skipped"]) == 2
+    assert "--force" in fails(tmp_path / "runs", "--out", tmp_path / "out")
+    report(tmp_path / "runs", "--out", tmp_path / "out", "--force")
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "runs").rglob("*")} == before  # run dirs untouched
+    assert "--reps must be >= 1" in fails(tmp_path / "runs", "--out", tmp_path / "x", "--reps", "0")
+
+
+# (f) a real pair of runs through both apps
+def test_real_quick_runs_through_the_cli(tmp_path):
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "OMP_NUM_THREADS": "1"}
+    train = [sys.executable, "-m", "warehouse_marl.train", "-m", "experiment=quick", "seed=0,1", "env.overrides.max_steps=100",
+             "train.total_frames=1920", "train.eval_interval=960", "train.gif=false", "logger=none",
+             "train.progress_bar=false", f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    result = subprocess.run(train, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    result = subprocess.run([sys.executable, "-m", "warehouse_marl.reporting", str(tmp_path / "sweep"), "--out",
+                             str(tmp_path / "report"), "--reps", "500"], cwd=tmp_path, env=env, capture_output=True,
+                            text=True, timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    text = (tmp_path / "report" / "report.md").read_text()
+    assert "## tiny_2ag (rware tiny-2ag), 100-step episodes" in text
+    assert "| ippo [quick] | 2 | " in text and "0.13 (20M steps, vanilla) |" in text
+    assert (tmp_path / "report" / "curves_tiny_2ag_100steps.png").is_file()
+    (row,) = read_csv(tmp_path / "report" / "aggregate.csv")
+    assert row["seeds"] == "0;1" and row["final_frames_min"] == "1920" and row["cut_short_seeds"] == ""

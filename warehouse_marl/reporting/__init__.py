@@ -1,0 +1,21 @@
+"""Reports over finished training runs: ``warehouse-marl-report DIR... [--out OUT]``.
+
+One module per job:
+
+- :mod:`~warehouse_marl.reporting.runs`: find run directories and load what a report needs from
+  their ``config.yaml`` and ``metrics.csv``;
+- :mod:`~warehouse_marl.reporting.paper`: the paper's published figures, matched by task, protocol
+  and algorithm;
+- :mod:`~warehouse_marl.reporting.aggregate`: IQM / mean with stratified-bootstrap confidence
+  intervals, probability of improvement and learning-curve bands (all through ``rliable``), and the
+  CSV / JSON tables;
+- :mod:`~warehouse_marl.reporting.plots`: one learning-curve PNG per section;
+- :mod:`~warehouse_marl.reporting.markdown`: ``report.md``;
+- :mod:`~warehouse_marl.reporting.cli`: the command line.
+
+``rliable`` comes with the ``report`` extra (``pip install 'warehouse-marl[report]'``).
+"""
+
+from warehouse_marl.reporting.runs import ReportError, Run, SkippedRun, find_run_dirs, load_runs
+
+__all__ = ["ReportError", "Run", "SkippedRun", "find_run_dirs", "load_runs"]

@@ -1,0 +1,86 @@
+"""``warehouse-marl-report``: turn run directories into a report.
+
+    warehouse-marl-report outputs/ multirun/ --out report           # every run found under both
+    warehouse-marl-report results/mpe --out reports/mpe --reps 5000 --seed 1
+    warehouse-marl-report runs/ --out report --force                 # replace an earlier report
+
+Writes into OUT (default ``report``): ``report.md``, one ``curves_<env>_<length>steps.png`` per
+section, ``aggregate.csv`` (one row per section x variant), ``improvement.csv`` (one row per pair)
+and ``aggregate.json`` (all of it, per-seed runs and curves included). Run directories are only read.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Sequence
+from importlib import metadata
+from pathlib import Path
+
+from warehouse_marl.reporting.runs import ReportError, load_runs
+
+
+def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, seed: int = 0,
+                force: bool = False) -> Path:
+    """Find and load the runs under ``dirs``, aggregate them and write the report files into ``out``.
+
+    Returns the path of ``report.md``. Raises ReportError for a missing DIR, no run directories, no
+    usable run, an ``out`` inside a run directory, or an existing ``out/report.md`` without ``force``.
+    """
+    from warehouse_marl.reporting.aggregate import aggregate, write_tables
+    from warehouse_marl.reporting.markdown import render_report
+    from warehouse_marl.reporting.plots import plot_section
+
+    if reps < 1:
+        raise ReportError(f"--reps must be >= 1, got {reps}")
+    runs, skipped = load_runs(dirs)
+    if not runs:
+        reasons = "; ".join(f"{s.path}: {s.reason}" for s in skipped)
+        raise ReportError(f"no usable runs: every run directory was skipped ({reasons})")
+    out = Path(out)
+    resolved = out.resolve()
+    for path in [run.path for run in runs] + [s.path for s in skipped]:
+        if resolved == path or path in resolved.parents:
+            raise ReportError(f"--out {out} is inside the run directory {path}; reports never write into run "
+                              "directories: choose another --out")
+    report = out / "report.md"
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"--out {out} exists and is not a directory")
+    if report.exists() and not force:
+        raise ReportError(f"{report} already exists; pass --force to overwrite it")
+
+    sections = aggregate(runs, reps=reps, seed=seed)
+    settings = {"dirs": [str(d) for d in dirs], "reps": reps, "seed": seed, "confidence": 0.95,
+                "rliable": metadata.version("rliable")}
+    out.mkdir(parents=True, exist_ok=True)
+    images = {}
+    for section in sections:
+        if any(curve.frames for curve in section.curves):
+            images[section.slug] = plot_section(section, out / f"curves_{section.slug}.png").name
+    write_tables(sections, skipped, out, settings)
+    report.write_text(render_report(sections, skipped, settings, images))
+    return report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse ``argv`` (default: the command line), write the report, print where; exit status 2 and
+    ``warehouse-marl-report: error: ...`` on bad input."""
+    parser = argparse.ArgumentParser(prog="warehouse-marl-report", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("dirs", nargs="+", metavar="DIR", help="folders searched recursively for run directories "
+                        "(any folder holding both config.yaml and metrics.csv)")
+    parser.add_argument("--out", type=Path, default=Path("report"), help="where the report goes (default: report)")
+    parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications (default: 2000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap's RNG (default: 0)")
+    parser.add_argument("--force", action="store_true", help="overwrite an existing OUT/report.md")
+    args = parser.parse_args(argv)
+    try:
+        report = make_report(args.dirs, args.out, reps=args.reps, seed=args.seed, force=args.force)
+    except ReportError as error:
+        parser.error(str(error))
+    print(f"warehouse-marl-report: wrote {report} (and its PNGs, aggregate.csv, improvement.csv, aggregate.json)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
