@@ -47,9 +47,14 @@ def make_recurrent_q_network(env: EnvInfo, model) -> TensorDictSequential:
 
 
 def recurrent_env_transforms(env: EnvInfo, model) -> list:
-    """``is_init`` at every reset, and a zero hidden state to start from."""
+    """``is_init`` at every reset, and a zero hidden state to start from.
+
+    The hidden state is reset with the root ``"_reset"``: envs with per-agent done flags (MPE) also
+    have per-agent reset keys, and the whole team's memory starts again with the episode.
+    """
     return [InitTracker(), TensorDictPrimer({HIDDEN: Unbounded(shape=(env.n_agents, model.hidden_size),
-                                                              device=env.device)}, expand_specs=True)]
+                                                              device=env.device)}, expand_specs=True,
+                                            reset_key="_reset")]
 
 
 class RecurrentDecompositionLoss(DecompositionLoss):
