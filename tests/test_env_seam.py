@@ -242,3 +242,19 @@ def test_team_reward_counts_a_shared_delivery_once():
     assert individual.team_reward(torch.tensor([[[1.0], [0.0]]])).item() == 1.0
     two_stage = RwareFamily(RwareSettings(name="t", task="tiny-2ag", overrides=RwareOverrides(reward_type="two_stage")))
     assert two_stage.team_reward(torch.tensor([[[0.5], [0.5]]])).item() == 1.0
+
+
+def test_families_refuse_what_they_cannot_do():
+    from warehouse_marl.envs.mpe.family import MpeFamily, MpeSettings
+
+    with pytest.raises(ValueError, match="no action masks: set env.action_mask=false"):
+        MpeFamily(MpeSettings(name="m", task="simple_spread", action_mask=True))
+    with pytest.raises(ValueError, match="env.state='nowhere' is not valid; valid choices"):
+        MpeSettings(name="m", task="simple_spread", state="nowhere")
+    with pytest.raises(ValueError, match="unknown MPE task 'simple_sprad'"):
+        MpeFamily(MpeSettings(name="m", task="simple_sprad"))
+    pytest.importorskip("vmas")
+    from warehouse_marl.envs.vmas import VmasFamily, VmasSettings
+
+    with pytest.raises(ValueError, match="no native global state: use env.state=concat"):
+        VmasFamily(VmasSettings(name="v", task="navigation", state="native"))

@@ -71,14 +71,21 @@ class EnvFamily(ABC):
         stats: names of per-step statistics the env writes under ``("stats", name)``, ``[*B, 1]``;
             the loop sums them per episode and logs them (``train/<name>``, ``eval/<name>``).
         native_state: whether the env can emit its own ``"state"`` (else ``state=native`` is an error).
+        supports_action_mask: whether ``action_mask=true`` is possible.
     """
 
     name: ClassVar[str]
     settings_class: ClassVar[type[EnvSettings]] = EnvSettings
     stats: ClassVar[tuple[str, ...]] = ()
     native_state: ClassVar[bool] = False
+    supports_action_mask: ClassVar[bool] = False
 
     def __init__(self, settings: EnvSettings):
+        if settings.state == "native" and not self.native_state:
+            raise ValueError(f"{self.name} environments have no native global state: use env.state=concat (the "
+                             f"agents' observations concatenated) or env.state=none")
+        if settings.action_mask and not self.supports_action_mask:
+            raise ValueError(f"{self.name} environments have no action masks: set env.action_mask=false")
         self.settings = settings
         self.parameters = set_parameters(settings.overrides)
 

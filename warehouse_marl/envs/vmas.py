@@ -32,13 +32,6 @@ class VmasSettings(EnvSettings):
     state: str = "concat"
     overrides: VmasOverrides = field(default_factory=VmasOverrides)
 
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.state == "native":
-            raise ValueError("VMAS scenarios have no native global state: use env.state=concat (or none)")
-        if self.action_mask:
-            raise ValueError("VMAS scenarios have no action masks: set env.action_mask=false")
-
 
 @register_family
 class VmasFamily(EnvFamily):

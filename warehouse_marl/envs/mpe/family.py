@@ -34,8 +34,6 @@ class MpeSettings(EnvSettings):
         super().__post_init__()
         if self.backend not in BACKENDS:
             raise ValueError(f"env.backend={self.backend!r} is not valid; valid choices: {list(BACKENDS)}")
-        if self.action_mask:
-            raise ValueError("MPE tasks have no action masks: set env.action_mask=false")
 
 
 @register_family

@@ -56,6 +56,7 @@ class RwareFamily(EnvFamily):
     settings_class = RwareSettings
     stats = STAT_KEYS
     native_state = True
+    supports_action_mask = True
     can_render = True
 
     def __init__(self, settings: RwareSettings):
