@@ -70,7 +70,7 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
         raise CheckpointError(f"the weights in {checkpoint} do not fit the {config.algo.name} networks: "
                               f"{str(error).splitlines()[0]}") from None
     length = family.episode_length()
-    stats = tuple(name for name in family.stats if ("stats", name) in base_env.observation_spec.keys(True))
+    stats = family.present_stats(base_env)
     results = evaluate_greedy(parts.greedy_policy, env, info, length, stats)
     if gif is not None and gif.lower() != "none" and family.can_render:
         path = Path(gif) if gif else Path(config.run_dir) / "eval_episode.gif"

@@ -25,6 +25,8 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.keys import STATS
+
 STATE_SOURCES = ("native", "concat", "none")
 
 
@@ -97,6 +99,11 @@ class EnvFamily(ABC):
     @abstractmethod
     def episode_length(self) -> int:
         """The longest episode (steps): evaluation runs this many steps."""
+
+    def present_stats(self, env: EnvBase) -> tuple[str, ...]:
+        """The declared :attr:`stats` that ``env``'s observation spec actually holds."""
+        keys = env.observation_spec.keys(include_nested=True)
+        return tuple(name for name in self.stats if (STATS, name) in keys)
 
     def integer_observations(self) -> bool:
         """True when every observation value is a small non-negative integer (stored as uint8)."""

@@ -69,8 +69,7 @@ class Trainer:
         self.family = make_family(config.env)
         base_env = make_env(config, self.family, config.algo.num_envs, seed=config.seed)
         self.env_info = EnvInfo.from_env(base_env, team_reward=self.family.team_reward)
-        self.stats = tuple(name for name in self.family.stats
-                           if ("stats", name) in base_env.observation_spec.keys(include_nested=True))
+        self.stats = self.family.present_stats(base_env)
         self.parts = build_algorithm(config.algo.name, self.env_info, config.algo, config.model)
         self.base_env = base_env
         transforms = self.parts.env_transforms()
