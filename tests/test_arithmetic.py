@@ -390,3 +390,60 @@ def test_a_mixer_builder_refuses_individual_rewards():
     info = EnvInfo(n_agents=2, n_actions=3, obs_shape=(1,), state_shape=None)
     with pytest.raises(ValueError, match="not possible for vdn"):
         build_algorithm("vdn", info, settings, ModelSettings())
+
+
+# ---------------------------------------------------------------------------------------------
+# 7. MASAC's joint-action critic: the soft value of s' reads the others' actions sampled there
+# ---------------------------------------------------------------------------------------------
+class _OthersActionSum(torch.nn.Module):
+    """Q_i(s, a_-i, ·) = scale * (sum of the other agents' actions), the same for all own actions."""
+
+    def __init__(self, n_actions: int):
+        super().__init__()
+        self.n_actions = n_actions
+        self.scale = torch.nn.Parameter(torch.ones(()))
+
+    def forward(self, observation, action):
+        others = action.sum(-1, keepdim=True) - action  # [*B, n]
+        return (self.scale * others.float()).unsqueeze(-1).expand(*action.shape, self.n_actions)
+
+
+def test_joint_action_critic_target_uses_the_actors_next_actions():
+    from tensordict.nn import TensorDictModule
+    from torch.distributions import Categorical
+    from torchrl.modules import ProbabilisticActor
+    from torchrl.objectives import ValueEstimators
+
+    from warehouse_marl.algorithms.sac import JointActionDiscreteSACLoss
+
+    n_agents, n_actions = 3, 4
+    # The actor puts all its mass on action 2 (logit 100 against 0): every sampled next action is 2.
+    logits = torch.nn.Linear(1, n_actions)
+    logits.weight.data.zero_()
+    logits.bias.data.copy_(torch.tensor([0.0, 0.0, 100.0, 0.0]))
+    actor = ProbabilisticActor(TensorDictModule(logits, in_keys=[("agents", "observation")],
+                                                out_keys=[("agents", "logits")]),
+                               in_keys={"logits": ("agents", "logits")}, out_keys=[("agents", "action")],
+                               distribution_class=Categorical, return_log_prob=False)
+    qvalue = TensorDictModule(_OthersActionSum(n_actions), in_keys=[("agents", "observation"), ("agents", "action")],
+                              out_keys=[("agents", "action_value")])
+    loss = JointActionDiscreteSACLoss(actor, qvalue, action_space="categorical", num_actions=n_actions,
+                                      num_qvalue_nets=2, alpha_init=1.0, delay_qvalue=True)
+    loss.set_keys(action=("agents", "action"), action_value=("agents", "action_value"),
+                  reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"))
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=0.5)
+    flags = torch.zeros(2, n_agents, 1, dtype=torch.bool)
+    terminated = flags.clone()
+    terminated[1] = True
+    batch = TensorDict({
+        "agents": {"observation": torch.zeros(2, n_agents, 1), "action": torch.tensor([[0, 1, 3], [3, 3, 3]])},
+        "next": {"agents": {"observation": torch.zeros(2, n_agents, 1), "reward": torch.ones(2, n_agents, 1),
+                            "done": terminated, "terminated": terminated}},
+    }, batch_size=[2])
+    target = loss._compute_target(batch)
+    # s' value: the others' next actions are 2 and 2, so Q = 4 for every own action; the policy's
+    # entropy is 0 to float precision (p = 1 - 3e-44), so V(s') = 4 and the target 1 + 0.5 * 4 = 3.
+    # Had the replayed actions been used, row 0 would read 1+3=4, 0+3=3, 0+1=1 instead.
+    # The second transition is terminated: the target is the reward alone.
+    torch.testing.assert_close(target.reshape(2, n_agents), torch.tensor([[3.0, 3.0, 3.0], [1.0, 1.0, 1.0]]))
+

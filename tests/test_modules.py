@@ -3,7 +3,13 @@
 import pytest
 import torch
 
-from warehouse_marl.modules import AgentIdAppender, CentralisedAgentNetwork, MonotonicMixer, make_agent_network
+from warehouse_marl.modules import (
+    AgentIdAppender,
+    CentralisedAgentNetwork,
+    JointActionCritic,
+    MonotonicMixer,
+    make_agent_network,
+)
 
 
 @pytest.mark.parametrize("layers, shared", [(1, False), (2, False), (2, True)])
@@ -51,3 +57,17 @@ def test_centralised_network_reads_state_and_own_observation():
     other_state[0] = 1 - other_state[0]
     assert not torch.allclose(net(obs, other_state)[0], value[0])
     assert torch.allclose(net(obs, other_state)[1:], value[1:])
+
+
+def test_joint_action_critic_reads_the_others_actions_but_not_its_own():
+    torch.manual_seed(0)
+    net = JointActionCritic((5,), (12,), n_agents=3, n_actions=4)
+    obs, state = torch.rand(8, 3, 5), torch.rand(8, 12)
+    action = torch.randint(0, 4, (8, 3))
+    values = net(obs, state, action)
+    assert values.shape == (8, 3, 4)
+    changed = action.clone()
+    changed[:, 0] = (changed[:, 0] + 1) % 4  # agent 0's own action: its row is unchanged, the others' rows move
+    moved = net(obs, state, changed)
+    assert torch.equal(moved[:, 0], values[:, 0])
+    assert not torch.allclose(moved[:, 1], values[:, 1]) and not torch.allclose(moved[:, 2], values[:, 2])

@@ -3,27 +3,56 @@
 Decentralised categorical actors (shared weights); a twin per-agent Q-network that also reads the
 global state (TorchRL's ``DiscreteSACLoss`` with two Q-networks and target copies updated by
 ``SoftUpdate``); the temperature is learned towards ``target_entropy_weight * log(n_actions)``.
+With ``algo.critic=joint_actions`` the Q-networks also read the other agents' actions (the paper's
+critic): replayed actions at ``s``, and at ``s'`` actions sampled from the current actors.
 """
 
 from __future__ import annotations
 
+import torch
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import DiscreteSACLoss, SoftUpdate, ValueEstimators
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, chain, per_agent_done_step, register, reward_step
 from warehouse_marl.algorithms.ppo import make_categorical_actor
 from warehouse_marl.envs.keys import STATE
-from warehouse_marl.modules import CentralisedAgentNetwork
+from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic
+
+
+class JointActionDiscreteSACLoss(DiscreteSACLoss):
+    """``DiscreteSACLoss`` for Q-networks that read the joint action ``(group, "action")``.
+
+    The replayed transition carries the actions taken at ``s``; the soft value of ``s'`` needs the
+    others' actions there too, which no transition stores. They are sampled from the current actors
+    (as MADDPG takes its target policies' actions) before TorchRL's own target computation.
+    """
+
+    def _compute_target(self, tensordict: TensorDictBase) -> torch.Tensor:
+        tensordict = tensordict.clone(False)
+        with torch.no_grad():
+            next_tensordict = tensordict.get("next").clone(False)
+            with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+                next_actions = self.actor_network.get_dist(next_tensordict).sample()
+            next_tensordict.set(self.tensor_keys.action, next_actions)
+            tensordict.set("next", next_tensordict)
+        return super()._compute_target(tensordict)
 
 
 @register("masac", needs_state=True)
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
     keys = env.keys
     actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
-    q_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,
-                                    model.activation, env.device)
-    qvalue = TensorDictModule(q_net, in_keys=[keys.observation, STATE], out_keys=[keys.action_value])
-    loss = DiscreteSACLoss(actor, qvalue, action_space="categorical", num_actions=env.n_actions,
+    if algo.critic == "joint_actions":
+        q_net = JointActionCritic(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,
+                                  model.activation, env.device)
+        in_keys, loss_class = [keys.observation, STATE, keys.action], JointActionDiscreteSACLoss
+    else:
+        q_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions,
+                                        model.critic_hidden, model.activation, env.device)
+        in_keys, loss_class = [keys.observation, STATE], DiscreteSACLoss
+    qvalue = TensorDictModule(q_net, in_keys=in_keys, out_keys=[keys.action_value])
+    loss = loss_class(actor, qvalue, action_space="categorical", num_actions=env.n_actions,
                            num_qvalue_nets=2, alpha_init=algo.alpha_init,
                            target_entropy_weight=algo.target_entropy_weight, delay_qvalue=True,
                            loss_function=algo.loss_function)
