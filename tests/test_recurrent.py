@@ -89,7 +89,8 @@ def train_on_cue_recall(model: str, frames: int = 60_000, seed: int = 0) -> floa
         return TransformedEnv(base, Compose(*transforms)) if transforms else base
 
     train_env = env(64, seed)
-    learner = Learner(parts, algo, Compactor(info, train_env.observation_spec, integer_valued=False), info.device)
+    compact = Compactor(info, train_env.observation_spec, integer_valued=False, unread=parts.unread_keys)
+    learner = Learner(parts, algo, compact, info.device)
 
     collector = Collector(train_env, parts.collection_policy, frames_per_batch=320, total_frames=frames,
                           trust_policy=True)
@@ -97,6 +98,9 @@ def train_on_cue_recall(model: str, frames: int = 60_000, seed: int = 0) -> floa
         parts.exploration.step(batch.numel())
         learner.learn(batch)
     collector.shutdown()
+    if model == "gru":  # the hidden state after each step is the loss's own business: never stored
+        stored = learner.buffer.data.keys(include_nested=True)
+        assert "rnn_hidden" in stored and ("next", "rnn_hidden") not in stored
     test = env(2000, seed + 1)
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         rollout = test.rollout(5, parts.greedy_policy, break_when_any_done=False)

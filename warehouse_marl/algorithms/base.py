@@ -42,6 +42,7 @@ class AlgorithmParts:
         env_transforms: makes the TorchRL transforms every env the policy runs in needs (e.g.
             ``InitTracker`` and a hidden-state primer for recurrent agents); fresh ones per env, since
             a transform adapts its specs to its env's batch size.
+        unread_keys: entries of a collected batch the loss never reads; the replay does not store them.
     """
 
     loss: LossModule
@@ -55,6 +56,7 @@ class AlgorithmParts:
     extra_metrics: Callable[[], dict[str, float]] = field(default=lambda: {})
     sequence_replay: tuple[int, int] | None = None
     env_transforms: Callable[[], list] = field(default=lambda: [])
+    unread_keys: tuple = ()
 
 
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]

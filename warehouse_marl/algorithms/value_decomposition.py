@@ -173,11 +173,13 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
     common = dict(delay_value=True, action_space="categorical", loss_function=algo.loss_function,
                   double_q=algo.double_q, gamma=algo.gamma, keys=loss_keys)
     if recurrent:
-        from warehouse_marl.algorithms.recurrent import RecurrentDecompositionLoss, recurrent_env_transforms
+        from warehouse_marl.algorithms.recurrent import HIDDEN, RecurrentDecompositionLoss, recurrent_env_transforms
 
         loss = RecurrentDecompositionLoss(q_network, mixer_module, burn_in=algo.burn_in, td_lambda=algo.td_lambda,
                                           stored_hidden=algo.stored_hidden, env_info=env, **common)
-        extra = {"sequence_replay": (algo.seq_len, algo.sequences_per_update),
+        # The loss starts each window from the stored hidden state before its first step and unrolls
+        # the rest itself: the collector's ("next", "rnn_hidden") is never read, and not stored.
+        extra = {"sequence_replay": (algo.seq_len, algo.sequences_per_update), "unread_keys": (("next", HIDDEN),),
                  "env_transforms": lambda: recurrent_env_transforms(env, model)}
     else:
         loss = DecompositionLoss(q_network, mixer_module, **common)

@@ -38,9 +38,10 @@ class Compactor:
         observation_spec: the env's observation spec (bounds decide the storage dtype).
         integer_valued: the env family's promise that observation values are integers; checked on
             every write (a ValueError names the key and the offending values).
+        unread: further keys to drop, which the algorithm's loss never reads.
     """
 
-    def __init__(self, env: EnvInfo, observation_spec, integer_valued: bool):
+    def __init__(self, env: EnvInfo, observation_spec, integer_valued: bool, unread: tuple = ()):
         keys = env.keys
         self.dtypes: dict = {}
         for key in (keys.observation, STATE):
@@ -49,7 +50,7 @@ class Compactor:
                 if dtype != observation_spec[key].dtype:
                     self.dtypes[key] = self.dtypes[("next",) + (key if isinstance(key, tuple) else (key,))] = dtype
         self.dropped = (STATS, ("next", STATS), "collector", keys.logits, keys.action_value, keys.chosen_action_value,
-                        ("next",) + keys.agent("episode_reward"))
+                        ("next",) + keys.agent("episode_reward"), *unread)
 
     def __call__(self, batch: TensorDictBase) -> TensorDictBase:
         flat = batch.reshape(-1).exclude(*self.dropped)

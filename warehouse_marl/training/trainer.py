@@ -76,7 +76,8 @@ class Trainer:
         self.env = TransformedEnv(base_env, Compose(*transforms)) if transforms else base_env
         self.eval_env = make_env(config, self.family, config.train.eval_episodes, seed=config.seed + 10_000,
                                  transforms=self.parts.env_transforms)
-        compact = Compactor(self.env_info, base_env.observation_spec, self.family.integer_observations())
+        compact = Compactor(self.env_info, base_env.observation_spec, self.family.integer_observations(),
+                            unread=self.parts.unread_keys)
         self.learner = Learner(self.parts, config.algo, compact, self.env.device)
         self.tracker = EpisodeTracker(config.algo.num_envs, self.env_info, self.stats)
         self.frames = self.batches = 0
