@@ -34,6 +34,13 @@ PAPER_RATIO_GRU = {
     "paper ratio, 160 x 100-step windows": GRU + ["algo.seq_len=100", "algo.sequences_per_update=160"],
     "paper ratio, 160 x 100, shared hypernet trunk": GRU + ["algo.seq_len=100", "algo.sequences_per_update=160",
                                                            "algo.hypernet_shared_trunk=true"],
+    # EPyMARL's RWARE state: the agents' observations concatenated (142 values) instead of the
+    # 6 x 11 x 10 grid (660), which the mixer's hypernetworks read for every replayed step.
+    "paper ratio, 160 x 100, concatenated-observation state": GRU + ["algo.seq_len=100",
+                                                                    "algo.sequences_per_update=160",
+                                                                    "env.state=concat"],
+    "paper ratio, 160 x 100, concat state + shared trunk": GRU + ["algo.seq_len=100", "algo.sequences_per_update=160",
+                                                                 "env.state=concat", "algo.hypernet_shared_trunk=true"],
 }
 # The setting of the tiny-2ag run in benchmarks/README.md (experiment=qmix_gru_fast).
 FAST_GRU = {"qmix_gru_fast: 128 x 100-step windows per 640 frames": ["experiment=qmix_gru_fast"]}
