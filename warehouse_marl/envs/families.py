@@ -1,7 +1,7 @@
 """Imports the environment families shipped with warehouse-marl, registering them with the seam.
 
-Each family's own heavy dependencies (mpe2, vmas) are imported only when one of its envs is built.
+Each family's own heavy dependencies (mpe2, vmas, mlagents-envs) are imported only when one of its envs is built.
 """
 
-from warehouse_marl.envs import mpe, vmas  # noqa: F401  (registration)
+from warehouse_marl.envs import mpe, unity, vmas  # noqa: F401  (registration)
 from warehouse_marl.envs.rware import family  # noqa: F401  (registration)
