@@ -148,6 +148,23 @@ def test_reward_signals(unity, signal, paid):
 
 
 @pytest.mark.unity
+def test_the_scenes_action_masks(unity):
+    from torchrl.envs.utils import check_env_specs
+
+    with unity(mask_pickup=True):
+        env = make_env(num_envs=2, action_mask=True)
+        check_env_specs(env)
+        rollout = env.rollout(6)
+    mask = rollout["agents", "action_mask"]  # [2, 6, 3, 6]
+    t = rollout["agents", "observation"][..., 0]  # decisions so far, as the scene reports them
+    expected_pickup = ((t + torch.arange(3.0)) % 2 == 0)
+    assert torch.equal(mask[..., 5], expected_pickup) and mask[..., :5].all()
+    with unity():  # a scene that writes no masks allows every action
+        env = make_env(action_mask=True)
+        assert env.reset()["agents", "action_mask"].all()
+
+
+@pytest.mark.unity
 def test_launch_arguments_ports_and_side_channels(unity):
     from warehouse_marl.envs.seam import make_family
 

@@ -13,7 +13,8 @@ plumbing: agent ``i`` of the copy with worker id ``w`` observes, after ``t`` dec
     obs[0] = t, obs[1] = w, obs[2] = i, obs[3:3 + A] = one-hot of the action it was last sent,
     obs[3 + A:] = 0.01 * (i + 1) (filler up to ``vec_obs_size``)
 
-and is paid ``reward = action / 10`` and ``group_reward = 0.5``. Every agent's episode ends after
+and is paid ``reward = action / 10`` and ``group_reward = 0.5``. With ``mask_pickup``, action ``A - 1``
+(pick up / drop) is masked for agent ``i`` whenever ``t + i`` is odd. Every agent's episode ends after
 ``episode_steps`` decisions (reported as ``max_step_reached``, i.e. a truncation), or as a
 termination at ``terminate_at`` if given; a RESET command starts a new episode.
 
@@ -49,7 +50,7 @@ class WarehouseMockCommunicator(MockCommunicator):
     def __init__(self, worker_id: int = 0, num_agents: int = 3, vec_obs_size: int = 36, n_actions: int = 6,
                  brain_name: str = BEHAVIOR, episode_steps: int = 200, terminate_at: int | None = None,
                  discrete_branches: tuple[int, ...] | None = None, continuous_size: int = 0,
-                 extra_behavior: str | None = None):
+                 extra_behavior: str | None = None, mask_pickup: bool = False):
         super().__init__(discrete_action=True, visual_inputs=0, num_agents=num_agents, brain_name=brain_name,
                          vec_obs_size=vec_obs_size)
         self.worker_id, self.n_actions = worker_id, n_actions
@@ -57,6 +58,7 @@ class WarehouseMockCommunicator(MockCommunicator):
         self.continuous_size = continuous_size
         self.episode_steps, self.terminate_at = episode_steps, terminate_at
         self.extra_behavior = extra_behavior
+        self.mask_pickup = mask_pickup
         self.steps = 0
         self.last_actions = np.zeros(num_agents, dtype=np.int64)
         self.received: list[list[int]] = []  # every STEP's discrete actions, by agent id
@@ -90,9 +92,12 @@ class WarehouseMockCommunicator(MockCommunicator):
             observation = ObservationProto(float_data=ObservationProto.FloatData(data=self._observation(agent)),
                                            shape=[self.vec_obs_size], compression_type=COMPRESSION_NONE)
             reward = float(self.last_actions[agent]) / 10 if self.steps > 0 else 0.0
+            masked = [False] * sum(self.branches)  # ML-Agents' proto: True = not available
+            if self.mask_pickup and (self.steps + agent) % 2 == 1:
+                masked[self.n_actions - 1] = True
             infos.append(AgentInfoProto(reward=reward, group_reward=0.5 if self.steps > 0 else 0.0, group_id=1,
                                         done=ended, max_step_reached=interrupted, id=first_id + agent,
-                                        observations=[observation]))
+                                        observations=[observation], action_mask=masked if self.mask_pickup else []))
         return UnityRLOutputProto.ListAgentInfoProto(value=infos)
 
     def _get_agent_infos(self):

@@ -22,6 +22,9 @@ the size of their one discrete action branch; the paper's scene: ``n = 3``, ``D 
   ``max_steps`` decisions (the paper: 200), whichever comes first.
 * ``"state"`` ``[B, n * D]`` (with ``return_state``): the agents' observations concatenated (the
   scene has no global state of its own).
+* ``("agents", "action_mask")`` ``[B, n, A]`` bool, True = allowed (with ``action_mask``): the
+  scene's discrete action masks (``WriteDiscreteActionMask`` in the agent's C#); all True where the
+  scene writes none, and for an agent that asked for no decision in that step.
 
 Agents are ordered by their ML-Agents id. When any agent of a copy is done, the trainer resets that
 copy, and ``UnityEnvironment.reset()`` restarts the whole scene: the adapter fits scenes whose
@@ -92,6 +95,7 @@ class UnityWarehouseEnv(EnvBase):
         environment_parameters: floats sent to the scene before its first episode through
             ML-Agents' ``EnvironmentParametersChannel`` (``Academy.Instance.EnvironmentParameters``).
         return_state: emit ``"state"``, the agents' observations concatenated.
+        action_mask: emit ``("agents", "action_mask")`` from the scene's action masks.
         device: where the output tensors live (Unity's data arrive on the CPU).
     """
 
@@ -100,7 +104,7 @@ class UnityWarehouseEnv(EnvBase):
                  time_scale: float = 20.0, timeout_wait: int = 60, max_steps: int = 200,
                  reward_signal: str = "both", additional_args: Sequence[str] = (), log_folder: str | None = None,
                  environment_parameters: Mapping[str, float] | None = None, return_state: bool = False,
-                 device: str | torch.device = "cpu"):
+                 action_mask: bool = False, device: str | torch.device = "cpu"):
         _check_arguments(file_name=file_name, num_envs=num_envs, worker_id=worker_id, base_port=base_port,
                          time_scale=time_scale, timeout_wait=timeout_wait, max_steps=max_steps,
                          reward_signal=reward_signal)
@@ -108,7 +112,7 @@ class UnityWarehouseEnv(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.file_name, self.behavior_name = file_name, base_behavior_name(behavior_name)
         self.num_envs, self.max_steps, self.reward_signal = num_envs, max_steps, reward_signal
-        self.return_state = return_state
+        self.return_state, self.use_action_mask = return_state, action_mask
         self.worker_ids = list(range(worker_id, worker_id + num_envs))
         self._launch_seed = seed
         self.wrappers = []
@@ -140,6 +144,7 @@ class UnityWarehouseEnv(EnvBase):
             raise ValueError(f"the Unity scene has agents of other behaviors {others} besides {self.behavior_name!r}; "
                              f"the adapter trains one group of alike agents: give them all one Behavior Name")
         (behavior,) = [b for b in first._env.behavior_specs if base_behavior_name(b) == self.behavior_name]
+        self._behavior = behavior  # the full name, with its ?team= suffix
         spec = first._env.behavior_specs[behavior]
         branches = tuple(spec.action_spec.discrete_branches)
         if spec.action_spec.continuous_size > 0 or len(branches) != 1:
@@ -158,6 +163,7 @@ class UnityWarehouseEnv(EnvBase):
         self.n_actions = int(branches[0])
         names = list(first.group_map[GROUP])
         self.agent_names = sorted(names, key=lambda name: int(name.rsplit("_", 1)[1]))
+        self._agent_ids = [int(name.rsplit("_", 1)[1]) for name in self.agent_names]
         self.n_agents = len(self.agent_names)
         for worker, wrapper in zip(self.worker_ids[1:], self.wrappers[1:]):
             other = sorted(wrapper.group_map[GROUP], key=lambda name: int(name.rsplit("_", 1)[1]))
@@ -173,6 +179,9 @@ class UnityWarehouseEnv(EnvBase):
         observation = Composite({GROUP: agents_obs}, shape=(B,), device=device)
         if self.return_state:
             observation["state"] = Unbounded((B, n * self.obs_size), dtype=torch.float32, device=device)
+        if self.use_action_mask:
+            observation[GROUP, "action_mask"] = Categorical(2, shape=(B, n, self.n_actions), dtype=torch.bool,
+                                                            device=device)
         self.observation_spec = observation
         self.action_spec = Composite(
             {GROUP: Composite(action=Categorical(self.n_actions, shape=(B, n), dtype=torch.int64, device=device),
@@ -244,7 +253,19 @@ class UnityWarehouseEnv(EnvBase):
                "truncated": truncated.any(1), "done": done.any(1)}
         if self.return_state:
             out["state"] = observation.reshape(B, n * self.obs_size)
+        if self.use_action_mask:
+            out[GROUP]["action_mask"] = torch.stack([self._action_mask(wrapper) for wrapper in self.wrappers])
         return TensorDict(out, batch_size=(B,)).to(device)
+
+    def _action_mask(self, wrapper) -> torch.Tensor:
+        """``[n, A]`` allowed actions of one copy, from its latest ``DecisionSteps`` (True = allowed)."""
+        allowed = torch.ones(self.n_agents, self.n_actions, dtype=torch.bool)
+        decisions = wrapper._env.get_steps(self._behavior)[0]
+        if decisions.action_mask is not None and len(decisions) > 0:
+            position = {agent_id: j for j, agent_id in enumerate(self._agent_ids)}
+            rows = torch.tensor([position[int(agent_id)] for agent_id in decisions.agent_id])
+            allowed[rows] = ~torch.as_tensor(decisions.action_mask[0], dtype=torch.bool)  # ML-Agents: True = masked
+        return allowed
 
     def _set_seed(self, seed: int | None) -> None:
         # Unity takes its seed when a process starts (UnityEnvironment(seed=...)); a running scene

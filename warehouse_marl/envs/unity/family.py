@@ -77,6 +77,7 @@ class UnityFamily(EnvFamily):
 
     name = "unity"
     settings_class = UnitySettings
+    supports_action_mask = True  # the scene's own masks (WriteDiscreteActionMask)
 
     def __init__(self, settings: UnitySettings):
         super().__init__(settings)
@@ -103,7 +104,7 @@ class UnityFamily(EnvFamily):
             time_scale=settings.time_scale, timeout_wait=settings.timeout_wait, max_steps=settings.max_steps,
             reward_signal=settings.reward_signal, additional_args=list(settings.additional_args),
             log_folder=settings.log_folder, environment_parameters=dict(self.parameters),
-            return_state=False, device=str(device))
+            return_state=False, action_mask=settings.action_mask, device=str(device))
         if settings.file_name is None:
             self._editor_env = env
         else:
