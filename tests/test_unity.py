@@ -4,7 +4,7 @@ communicator (tests/unity_mock.py), as TorchRL's own Unity tests do.
 These need the ``unity`` extra, which pins protobuf 3.20 (and so wandb <= 0.25.0), in its own venv:
 
     python3 -m venv .venv-unity && . .venv-unity/bin/activate && pip install torch==2.13.0
-    pip install -e ".[dev,unity]" && python -m pytest -m unity
+    pip install -e ".[dev,unity]" && python -m pytest -m "unity and not slow"   (-m unity: the ippo CLI run too)
 
 Elsewhere they skip, except the ones that check the project works without mlagents-envs.
 """
@@ -231,23 +231,26 @@ def test_bad_actions_and_arguments_name_the_problem(unity):
             env._step(TensorDict({("agents", "action"): torch.zeros(2, 2, dtype=torch.long)}, batch_size=[2]))
 
 
-def run_app(*arguments: str, cwd: Path) -> subprocess.CompletedProcess:
+def run_app(*arguments: str, cwd: Path, scene: str = "{}") -> subprocess.CompletedProcess:
     result = subprocess.run([sys.executable, str(MOCK), *arguments], cwd=cwd, capture_output=True, text=True,
-                            timeout=600, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+                            timeout=600, env={**os.environ, "PYTHONWARNINGS": "ignore", "UNITY_MOCK_SCENE": scene})
     if result.returncode != 0:
         raise AssertionError(f"{arguments[0]} failed ({result.returncode}):\n{result.stderr[-3000:]}")
     return result
 
 
 @pytest.mark.unity
-@pytest.mark.parametrize("algo", ["qmix", pytest.param("ippo", marks=pytest.mark.slow)])
-def test_the_training_cli_runs_on_unity(unity, algo, tmp_path):
+@pytest.mark.parametrize("algo, masked", [("qmix", True), pytest.param("ippo", False, marks=pytest.mark.slow)])
+def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path):
     run_dir = tmp_path / algo
+    scene = '{"mask_pickup": true}' if masked else "{}"
     # the quick experiment, on 4 copies with 40-decision episodes to keep it to seconds
     run_app("train", "env=unity_warehouse", "env.file_name=mock-build", "env.max_steps=40", f"algo={algo}",
+            f"env.action_mask={str(masked).lower()}",
             "experiment=quick", "algo.num_envs=4", "algo.frames_per_batch=160", "train.total_frames=640",
             "train.log_interval=320", "train.eval_interval=320", "train.eval_episodes=2",
-            "train.checkpoint_interval=640", "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+            "train.checkpoint_interval=640", "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path,
+            scene=scene)
     with open(run_dir / "metrics.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert float(rows[-1]["frames"]) >= 640
@@ -256,6 +259,6 @@ def test_the_training_cli_runs_on_unity(unity, algo, tmp_path):
     assert evaluations and all(60 - 1e-3 <= value <= 120 + 1e-3 for value in evaluations)
     assert any(float(row["train/episodes"] or 0) > 0 for row in rows), "no training episode finished"
     assert (run_dir / "checkpoints" / "last.pt").is_file()
-    result = run_app("evaluate", f"checkpoint={run_dir}", "episodes=2", "gif=none", cwd=tmp_path)
+    result = run_app("evaluate", f"checkpoint={run_dir}", "episodes=2", "gif=none", cwd=tmp_path, scene=scene)
     (line,) = [line for line in result.stdout.splitlines() if line.startswith("eval/team_return=")]
     assert 60 - 1e-3 <= float(line.split()[0].split("=")[1]) <= 120 + 1e-3

@@ -20,12 +20,15 @@ termination at ``terminate_at`` if given; a RESET command starts a new episode.
 
 Run as a script, it is the training (or evaluation) app over this scene:
 ``python tests/unity_mock.py train env=unity_warehouse env.file_name=mock-build algo=qmix ...`` or
-``python tests/unity_mock.py evaluate checkpoint=<run dir> ...``.
+``python tests/unity_mock.py evaluate checkpoint=<run dir> ...``; the environment variable
+``UNITY_MOCK_SCENE`` (JSON) passes keyword arguments to the communicator, e.g. ``{"mask_pickup": true}``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import os
 import sys
 from unittest import mock
 
@@ -158,5 +161,5 @@ if __name__ == "__main__":
         from warehouse_marl.train import main
     else:
         from warehouse_marl.evaluate import main
-    with patched_unity():
+    with patched_unity(**json.loads(os.environ.get("UNITY_MOCK_SCENE", "{}"))):
         sys.exit(main())
