@@ -199,7 +199,11 @@ def test_the_editor_serves_one_copy_shared_by_training_and_evaluation(unity):
         with pytest.raises(ValueError, match="Unity Editor, which serves one copy.*algo.num_envs=1"):
             family.make(4, seed=0, device="cpu", state=False)
         training.rollout(2)
+        training.close()  # a collector's shutdown closes its env: evaluation still has it
+        training.rollout(2)
+        training.close()
     assert seen.launches == [] and list(seen.communicators) == [0]
+    assert seen.communicators[0].has_been_closed
     with pytest.raises(ValueError, match="Unity Editor, which serves one copy on worker id 0"):
         make_env(file_name=None, num_envs=2)
 
@@ -262,3 +266,17 @@ def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path):
     result = run_app("evaluate", f"checkpoint={run_dir}", "episodes=2", "gif=none", cwd=tmp_path, scene=scene)
     (line,) = [line for line in result.stdout.splitlines() if line.startswith("eval/team_return=")]
     assert 60 - 1e-3 <= float(line.split()[0].split("=")[1]) <= 120 + 1e-3
+
+
+@pytest.mark.unity
+@pytest.mark.slow
+def test_the_training_cli_runs_on_the_editor(unity, tmp_path):
+    run_dir = tmp_path / "editor"
+    # env.file_name=null: one copy on the Editor's port, shared by training and evaluation
+    run_app("train", "env=unity_warehouse", "env.max_steps=40", "algo=qmix", "experiment=quick", "algo.num_envs=1",
+            "algo.frames_per_batch=80", "algo.batch_size=32", "train.total_frames=240", "train.log_interval=80",
+            "train.eval_interval=80", "train.eval_episodes=1", "train.checkpoint_interval=240",
+            "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    with open(run_dir / "metrics.csv", newline="") as handle:
+        evaluations = [float(row["eval/team_return"]) for row in csv.DictReader(handle) if row.get("eval/team_return")]
+    assert len(evaluations) == 3 and all(60 - 1e-3 <= value <= 120 + 1e-3 for value in evaluations)

@@ -57,7 +57,7 @@ def import_mlagents():
         from mlagents_envs.exception import UnityEnvironmentException  # noqa: F401
     except ImportError as error:
         raise ImportError("Unity environments need mlagents-envs 0.28.0 and protobuf 3.20.x: pip install "
-                          "'warehouse-marl[unity]' (it pins wandb to <= 0.25.0, the last release that accepts "
+                          "'warehouse-marl[unity]' (pip then resolves wandb 0.25.0, the last release that accepts "
                           "protobuf 3.20; see the README's Unity section)") from error
     except TypeError as error:  # protobuf >= 4 cannot load mlagents-envs' generated files
         raise ImportError(f"mlagents-envs failed to import ({error}); it needs protobuf 3.20.x: "
@@ -129,6 +129,7 @@ class UnityWarehouseEnv(EnvBase):
             raise
         self._make_specs()
         self._last = [None] * num_envs  # each copy's last wrapper output: TorchRL's wrapper re-reads it
+        self._holders = 1  # users sharing this env (the Editor's one connection); the last close() closes it
         self._step_count = torch.zeros(num_envs, dtype=torch.long)
 
     # ------------------------------------------------------------------ layout and specs
@@ -279,7 +280,16 @@ class UnityWarehouseEnv(EnvBase):
             wrapper.close()
         self.wrappers = []
 
+    def share(self) -> UnityWarehouseEnv:
+        """Count one more user of this env (training and evaluation on the Editor's one copy): each
+        user's ``close()`` (a collector's shutdown closes its env) closes the copies only once all have."""
+        self._holders += 1
+        return self
+
     def close(self, *, raise_if_closed: bool = True) -> None:
+        self._holders -= 1
+        if self._holders > 0:
+            return
         self._close_wrappers()
         super().close(raise_if_closed=raise_if_closed)
 

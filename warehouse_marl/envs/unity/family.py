@@ -97,7 +97,7 @@ class UnityFamily(EnvFamily):
                                  f"{num_envs} were asked for: set algo.num_envs=1 and train.eval_episodes=1 "
                                  f"(or build the scene and set env.file_name to run several)")
             if self._editor_env is not None:
-                return self._editor_env
+                return self._editor_env.share()
         env = UnityWarehouseEnv(
             settings.file_name, behavior_name=settings.task, num_envs=num_envs, worker_id=self._next_worker,
             base_port=settings.base_port, seed=seed, no_graphics=settings.no_graphics,
