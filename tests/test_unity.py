@@ -165,6 +165,24 @@ def test_the_scenes_action_masks(unity):
 
 
 @pytest.mark.unity
+def test_the_scenes_statistics_per_step(unity):
+    from torchrl.envs.utils import check_env_specs
+
+    with unity(record_stats=True):
+        env = make_env(num_envs=2, stats=["deliveries", "speed", "never_recorded"])
+        check_env_specs(env)
+        rollout = env.rollout(8)
+    actions = rollout["agents", "action"].float()
+    stats = rollout["next", "stats"]
+    assert torch.equal(stats["deliveries"][..., 0], (actions == 5).sum(-1).float())  # Sum
+    assert torch.allclose(stats["speed"][..., 0], actions.mean(-1))  # Average
+    assert not stats["never_recorded"].any()
+    assert not env.reset()["stats", "deliveries"].any()
+    with unity(), pytest.raises(ValueError, match="stats names must be distinct"):
+        make_env(stats=["deliveries", "deliveries"])
+
+
+@pytest.mark.unity
 def test_launch_arguments_ports_and_side_channels(unity):
     from warehouse_marl.envs.seam import make_family
 
@@ -247,10 +265,10 @@ def run_app(*arguments: str, cwd: Path, scene: str = "{}") -> subprocess.Complet
 @pytest.mark.parametrize("algo, masked", [("qmix", True), pytest.param("ippo", False, marks=pytest.mark.slow)])
 def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path):
     run_dir = tmp_path / algo
-    scene = '{"mask_pickup": true}' if masked else "{}"
+    scene = '{"mask_pickup": true, "record_stats": true}' if masked else "{}"
     # the quick experiment, on 4 copies with 40-decision episodes to keep it to seconds
     run_app("train", "env=unity_warehouse", "env.file_name=mock-build", "env.max_steps=40", f"algo={algo}",
-            f"env.action_mask={str(masked).lower()}",
+            f"env.action_mask={str(masked).lower()}", f"env.stats={'[deliveries]' if masked else '[]'}",
             "experiment=quick", "algo.num_envs=4", "algo.frames_per_batch=160", "train.total_frames=640",
             "train.log_interval=320", "train.eval_interval=320", "train.eval_episodes=2",
             "train.checkpoint_interval=640", "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path,
@@ -262,6 +280,9 @@ def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path):
     # every decision pays each of 3 agents 0.5 (group) + action / 10, so a 40-decision episode returns 60 .. 120
     assert evaluations and all(60 - 1e-3 <= value <= 120 + 1e-3 for value in evaluations)
     assert any(float(row["train/episodes"] or 0) > 0 for row in rows), "no training episode finished"
+    if masked:  # the scene's statistic reaches the logs, within 0 .. 3 agents x 40 decisions
+        logged = [float(row["eval/deliveries"]) for row in rows if row.get("eval/deliveries")]
+        assert logged and all(0 <= value <= 120 for value in logged)
     assert (run_dir / "checkpoints" / "last.pt").is_file()
     result = run_app("evaluate", f"checkpoint={run_dir}", "episodes=2", "gif=none", cwd=tmp_path, scene=scene)
     (line,) = [line for line in result.stdout.splitlines() if line.startswith("eval/team_return=")]

@@ -14,7 +14,9 @@ plumbing: agent ``i`` of the copy with worker id ``w`` observes, after ``t`` dec
     obs[3 + A:] = 0.01 * (i + 1) (filler up to ``vec_obs_size``)
 
 and is paid ``reward = action / 10`` and ``group_reward = 0.5``. With ``mask_pickup``, action ``A - 1``
-(pick up / drop) is masked for agent ``i`` whenever ``t + i`` is odd. Every agent's episode ends after
+(pick up / drop) is masked for agent ``i`` whenever ``t + i`` is odd. With ``record_stats``, each
+step records through the stats side channel ``deliveries`` (Sum: 1 per agent that chose action
+``A - 1``) and ``speed`` (Average of the agents' action indices). Every agent's episode ends after
 ``episode_steps`` decisions (reported as ``max_step_reached``, i.e. a truncation), or as a
 termination at ``terminate_at`` if given; a RESET command starts a new episode.
 
@@ -29,7 +31,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import struct
 import sys
+import uuid
 from unittest import mock
 
 import numpy as np
@@ -43,6 +47,7 @@ from mlagents_envs.communicator_objects.unity_rl_initialization_output_pb2 impor
 from mlagents_envs.communicator_objects.unity_rl_output_pb2 import UnityRLOutputProto
 from mlagents_envs.environment import UnityEnvironment
 from mlagents_envs.mock_communicator import MockCommunicator
+from mlagents_envs.side_channel import OutgoingMessage
 
 BEHAVIOR = "QMIXWarehouse?team=0"
 
@@ -53,7 +58,7 @@ class WarehouseMockCommunicator(MockCommunicator):
     def __init__(self, worker_id: int = 0, num_agents: int = 3, vec_obs_size: int = 36, n_actions: int = 6,
                  brain_name: str = BEHAVIOR, episode_steps: int = 200, terminate_at: int | None = None,
                  discrete_branches: tuple[int, ...] | None = None, continuous_size: int = 0,
-                 extra_behavior: str | None = None, mask_pickup: bool = False):
+                 extra_behavior: str | None = None, mask_pickup: bool = False, record_stats: bool = False):
         super().__init__(discrete_action=True, visual_inputs=0, num_agents=num_agents, brain_name=brain_name,
                          vec_obs_size=vec_obs_size)
         self.worker_id, self.n_actions = worker_id, n_actions
@@ -62,6 +67,7 @@ class WarehouseMockCommunicator(MockCommunicator):
         self.episode_steps, self.terminate_at = episode_steps, terminate_at
         self.extra_behavior = extra_behavior
         self.mask_pickup = mask_pickup
+        self.record_stats = record_stats
         self.steps = 0
         self.last_actions = np.zeros(num_agents, dtype=np.int64)
         self.received: list[list[int]] = []  # every STEP's discrete actions, by agent id
@@ -122,7 +128,30 @@ class WarehouseMockCommunicator(MockCommunicator):
             self.last_actions[:len(sent)] = sent
             # ML-Agents restarts an agent's episode by itself once it has ended
             self.steps = 1 if self.steps >= self.episode_steps else self.steps + 1
+            if self.record_stats:
+                delivered = [1.0 for action in sent if action == self.n_actions - 1]
+                return UnityOutputProto(rl_output=UnityRLOutputProto(
+                    agentInfos=self._get_agent_infos(),
+                    side_channel=stats_messages([("deliveries", value, SUM) for value in delivered]
+                                                + [("speed", float(action), AVERAGE) for action in sent])))
         return UnityOutputProto(rl_output=UnityRLOutputProto(agentInfos=self._get_agent_infos()))
+
+
+SUM, AVERAGE = 2, 0  # ML-Agents' StatsAggregationMethod values
+STATS_CHANNEL = uuid.UUID("a1d8f7b7-cec8-50f9-b78b-d3e165a78520")
+
+
+def stats_messages(records) -> bytes:
+    """What a scene's ``StatsRecorder.Add(key, value, method)`` calls send: side-channel messages
+    (channel id, length, then key, value, method) for the stats channel."""
+    data = b""
+    for key, value, method in records:
+        message = OutgoingMessage()
+        message.write_string(key)
+        message.write_float32(value)
+        message.write_int32(method)
+        data += STATS_CHANNEL.bytes_le + struct.pack("<i", len(message.buffer)) + bytes(message.buffer)
+    return data
 
 
 class MockUnity:

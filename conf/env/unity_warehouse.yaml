@@ -16,4 +16,5 @@ time_scale: 20.0
 timeout_wait: 60
 max_steps: 200
 reward_signal: both  # reward | group_reward | both
+stats: []  # StatsRecorder keys logged per episode, e.g. [deliveries]
 overrides: {}  # environment parameters sent to the scene: +env.overrides.NAME=FLOAT

@@ -22,6 +22,11 @@ the size of their one discrete action branch; the paper's scene: ``n = 3``, ``D 
   ``max_steps`` decisions (the paper: 200), whichever comes first.
 * ``"state"`` ``[B, n * D]`` (with ``return_state``): the agents' observations concatenated (the
   scene has no global state of its own).
+* ``("stats", name)`` ``[B, 1]`` float32 for each name in ``stats``: what the scene recorded under
+  that key during the step through ML-Agents' stats side channel (``Academy.Instance.StatsRecorder
+  .Add(name, value, aggregation)``): the values added up for ``Sum`` (the natural choice for counts
+  such as deliveries, which the trainer sums per episode), their mean for ``Average`` and
+  ``Histogram``, the last for ``MostRecent``; 0 when nothing was recorded.
 * ``("agents", "action_mask")`` ``[B, n, A]`` bool, True = allowed (with ``action_mask``): the
   scene's discrete action masks (``WriteDiscreteActionMask`` in the agent's C#); all True where the
   scene writes none, and for an agent that asked for no decision in that step.
@@ -96,6 +101,7 @@ class UnityWarehouseEnv(EnvBase):
             ML-Agents' ``EnvironmentParametersChannel`` (``Academy.Instance.EnvironmentParameters``).
         return_state: emit ``"state"``, the agents' observations concatenated.
         action_mask: emit ``("agents", "action_mask")`` from the scene's action masks.
+        stats: StatsRecorder keys to emit as ``("stats", name)`` per step.
         device: where the output tensors live (Unity's data arrive on the CPU).
     """
 
@@ -104,7 +110,7 @@ class UnityWarehouseEnv(EnvBase):
                  time_scale: float = 20.0, timeout_wait: int = 60, max_steps: int = 200,
                  reward_signal: str = "both", additional_args: Sequence[str] = (), log_folder: str | None = None,
                  environment_parameters: Mapping[str, float] | None = None, return_state: bool = False,
-                 action_mask: bool = False, device: str | torch.device = "cpu"):
+                 action_mask: bool = False, stats: Sequence[str] = (), device: str | torch.device = "cpu"):
         _check_arguments(file_name=file_name, num_envs=num_envs, worker_id=worker_id, base_port=base_port,
                          time_scale=time_scale, timeout_wait=timeout_wait, max_steps=max_steps,
                          reward_signal=reward_signal)
@@ -113,15 +119,23 @@ class UnityWarehouseEnv(EnvBase):
         self.file_name, self.behavior_name = file_name, base_behavior_name(behavior_name)
         self.num_envs, self.max_steps, self.reward_signal = num_envs, max_steps, reward_signal
         self.return_state, self.use_action_mask = return_state, action_mask
+        self.stats = tuple(stats)
+        if len(set(self.stats)) != len(self.stats):
+            raise ValueError(f"stats names must be distinct, got {list(stats)}")
+        self._stats_channels = []
         self.worker_ids = list(range(worker_id, worker_id + num_envs))
         self._launch_seed = seed
         self.wrappers = []
         try:
+            from mlagents_envs.side_channel.stats_side_channel import StatsSideChannel
+
             for index, worker in enumerate(self.worker_ids):
+                self._stats_channels.append(StatsSideChannel())
                 unity = mlagents_envs.environment.UnityEnvironment(
                     file_name, worker_id=worker, base_port=base_port, seed=seed + index, no_graphics=no_graphics,
                     timeout_wait=timeout_wait, additional_args=list(additional_args), log_folder=log_folder,
-                    side_channels=_side_channels(time_scale, environment_parameters or {}))
+                    side_channels=[*_side_channels(time_scale, environment_parameters or {}),
+                                   self._stats_channels[-1]])
                 self.wrappers.append(_wrap(unity))
             self._read_layout()
         except BaseException:
@@ -183,6 +197,9 @@ class UnityWarehouseEnv(EnvBase):
         if self.use_action_mask:
             observation[GROUP, "action_mask"] = Categorical(2, shape=(B, n, self.n_actions), dtype=torch.bool,
                                                             device=device)
+        if self.stats:
+            observation["stats"] = Composite({name: Unbounded((B, 1), dtype=torch.float32, device=device)
+                                              for name in self.stats}, shape=(B,), device=device)
         self.observation_spec = observation
         self.action_spec = Composite(
             {GROUP: Composite(action=Categorical(self.n_actions, shape=(B, n), dtype=torch.int64, device=device),
@@ -201,6 +218,7 @@ class UnityWarehouseEnv(EnvBase):
         which = range(self.num_envs) if reset is None else reset.view(-1).nonzero().view(-1).tolist()
         for index in which:
             self._last[index] = self.wrappers[index]._reset()
+            self._stats_channels[index].get_and_reset_stats()  # a new episode: nothing recorded yet
             self._step_count[index] = 0
         observation = self._gather(lambda out: self._observation(out))
         false = torch.zeros(self.num_envs, self.n_agents, 1, dtype=torch.bool)
@@ -227,7 +245,29 @@ class UnityWarehouseEnv(EnvBase):
         truncated = self._gather(lambda out: self._flag(out, "truncated"))
         out_of_time = (self._step_count >= self.max_steps).view(-1, 1, 1)
         truncated = truncated | (out_of_time & ~terminated.any(1, keepdim=True))
-        return self._output(observation, reward, terminated, truncated)
+        stats = self._read_stats() if self.stats else None
+        return self._output(observation, reward, terminated, truncated, stats)
+
+    def _read_stats(self) -> dict[str, torch.Tensor]:
+        """``{name: [B, 1]}``: what each copy recorded under ``name`` during this step."""
+        from mlagents_envs.side_channel.stats_side_channel import StatsAggregationMethod
+
+        values = torch.zeros(len(self.stats), self.num_envs, 1)
+        for index, channel in enumerate(self._stats_channels):
+            recorded = channel.get_and_reset_stats()
+            for k, name in enumerate(self.stats):
+                entries = recorded.get(name, [])
+                if not entries:
+                    continue
+                numbers = [value for value, _ in entries]
+                method = entries[-1][1]
+                if method == StatsAggregationMethod.SUM:
+                    values[k, index, 0] = sum(numbers)
+                elif method == StatsAggregationMethod.MOST_RECENT:
+                    values[k, index, 0] = numbers[-1]
+                else:  # AVERAGE, HISTOGRAM
+                    values[k, index, 0] = sum(numbers) / len(numbers)
+        return {name: values[k] for k, name in enumerate(self.stats)}
 
     def _gather(self, read) -> torch.Tensor:
         """``read(wrapper output)`` ``[n, ...]`` for every copy, stacked ``[B, n, ...]``."""
@@ -244,7 +284,7 @@ class UnityWarehouseEnv(EnvBase):
     def _flag(self, out: TensorDictBase, key: str) -> torch.Tensor:
         return torch.stack([out[GROUP, name, key].view(1) for name in self.agent_names])
 
-    def _output(self, observation, reward, terminated, truncated) -> TensorDict:
+    def _output(self, observation, reward, terminated, truncated, stats=None) -> TensorDict:
         B, n, device = self.num_envs, self.n_agents, self.device
         done = terminated | truncated
         agents = {"observation": observation, "terminated": terminated, "truncated": truncated, "done": done}
@@ -254,6 +294,10 @@ class UnityWarehouseEnv(EnvBase):
                "truncated": truncated.any(1), "done": done.any(1)}
         if self.return_state:
             out["state"] = observation.reshape(B, n * self.obs_size)
+        if self.stats:
+            zeros = torch.zeros(B, 1)
+            out["stats"] = TensorDict({name: stats[name] if stats is not None else zeros for name in self.stats},
+                                      batch_size=(B,))
         if self.use_action_mask:
             out[GROUP]["action_mask"] = torch.stack([self._action_mask(wrapper) for wrapper in self.wrappers])
         return TensorDict(out, batch_size=(B,)).to(device)

@@ -38,6 +38,8 @@ class UnitySettings(EnvSettings):
         reward_signal: ``reward`` (the agents' own), ``group_reward`` (their group's) or ``both``.
         additional_args: extra command-line arguments for each build.
         log_folder: absolute folder for the builds' player logs (None: Unity's default place).
+        stats: keys the scene records with ``Academy.Instance.StatsRecorder`` (e.g. ``deliveries``,
+            with ``StatAggregationMethod.Sum``) to log per episode as ``train/<name>``, ``eval/<name>``.
     """
 
     family: str = "unity"
@@ -54,6 +56,7 @@ class UnitySettings(EnvSettings):
     reward_signal: str = "both"
     additional_args: list[str] = field(default_factory=list)
     log_folder: str | None = None
+    stats: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -84,6 +87,7 @@ class UnityFamily(EnvFamily):
         from warehouse_marl.envs.unity.env import import_mlagents
 
         import_mlagents()  # a missing or broken extra fails at start, naming the fix
+        self.stats = tuple(settings.stats)  # this scene's statistics (the seam's per-family list)
         self._next_worker = settings.worker_id
         self._editor_env = None
 
@@ -104,7 +108,7 @@ class UnityFamily(EnvFamily):
             time_scale=settings.time_scale, timeout_wait=settings.timeout_wait, max_steps=settings.max_steps,
             reward_signal=settings.reward_signal, additional_args=list(settings.additional_args),
             log_folder=settings.log_folder, environment_parameters=dict(self.parameters),
-            return_state=False, action_mask=settings.action_mask, device=str(device))
+            return_state=False, action_mask=settings.action_mask, stats=self.stats, device=str(device))
         if settings.file_name is None:
             self._editor_env = env
         else:
