@@ -204,6 +204,13 @@ def test_launch_arguments_ports_and_side_channels(unity):
     assert sorted(seen.communicators) == [2, 3, 4, 5, 6]
     assert [args[-1] for _, args in seen.launches] == ["5007", "5008", "5009", "5010", "5011"]
     assert all(args[:2] == ["-nographics", "-batchmode"] for _, args in seen.launches)
+    # the grid envs' batch sizes would launch a Unity process per copy: refused past env.max_copies
+    with unity() as seen:
+        family = make_family(UnitySettings(name="unity_warehouse", file_name="Build/Warehouse", max_copies=8))
+        family.make(6, seed=0, device="cpu", state=False)
+        with pytest.raises(ValueError, match=r"4 more Unity copies \(after 6\) would pass env.max_copies=8"):
+            family.make(4, seed=10_000, device="cpu", state=False)
+    assert len(seen.communicators) == 6
 
 
 @pytest.mark.unity

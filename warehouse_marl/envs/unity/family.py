@@ -38,6 +38,8 @@ class UnitySettings(EnvSettings):
         reward_signal: ``reward`` (the agents' own), ``group_reward`` (their group's) or ``both``.
         additional_args: extra command-line arguments for each build.
         log_folder: absolute folder for the builds' player logs (None: Unity's default place).
+        max_copies: the most Unity processes the family launches in all (training, evaluation):
+            a guard against the grid envs' batch sizes (``algo.num_envs=512``) launching hundreds.
         stats: keys the scene records with ``Academy.Instance.StatsRecorder`` (e.g. ``deliveries``,
             with ``StatAggregationMethod.Sum``) to log per episode as ``train/<name>``, ``eval/<name>``.
     """
@@ -56,6 +58,7 @@ class UnitySettings(EnvSettings):
     reward_signal: str = "both"
     additional_args: list[str] = field(default_factory=list)
     log_folder: str | None = None
+    max_copies: int = 32
     stats: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -67,6 +70,8 @@ class UnitySettings(EnvSettings):
             raise ValueError(f"env.max_steps must be >= 1, got {self.max_steps}")
         if self.worker_id < 0:
             raise ValueError(f"env.worker_id must be >= 0, got {self.worker_id}")
+        if self.max_copies < 1:
+            raise ValueError(f"env.max_copies must be >= 1, got {self.max_copies}")
 
 
 @register_family
@@ -102,6 +107,12 @@ class UnityFamily(EnvFamily):
                                  f"(or build the scene and set env.file_name to run several)")
             if self._editor_env is not None:
                 return self._editor_env.share()
+        launched = self._next_worker - settings.worker_id
+        if launched + num_envs > settings.max_copies:
+            raise ValueError(f"{num_envs} more Unity copies (after {launched}) would pass env.max_copies="
+                             f"{settings.max_copies}: each copy is a Unity process, and the trainer launches "
+                             f"algo.num_envs for training plus train.eval_episodes for evaluation. Lower those "
+                             f"(conf/tuning/unity_warehouse_<algo>.yaml: 4 + 4) or raise env.max_copies")
         env = UnityWarehouseEnv(
             settings.file_name, behavior_name=settings.task, num_envs=num_envs, worker_id=self._next_worker,
             base_port=settings.base_port, seed=seed, no_graphics=settings.no_graphics,
