@@ -76,6 +76,12 @@ def register(name: str, needs_state: bool = False) -> Callable[[Builder], Builde
 
 
 def build_algorithm(name: str, env_info: EnvInfo, algo_cfg: Any, model_cfg: Any) -> AlgorithmParts:
+    """The :class:`AlgorithmParts` of the registered algorithm ``name`` for an env described by ``env_info``.
+
+    ``algo_cfg`` / ``model_cfg`` are the algorithm's settings and :class:`ModelSettings` (dataclasses of
+    ``warehouse_marl.training.settings``). Raises ValueError for an unknown name (listing the valid
+    ones) or a centralised algorithm on an env without a ``"state"``.
+    """
     if name not in ALGORITHMS:
         raise ValueError(f"Unknown algorithm {name!r}; valid choices: {sorted(ALGORITHMS)}")
     if name in NEEDS_STATE and env_info.state_shape is None:

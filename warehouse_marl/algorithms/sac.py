@@ -18,6 +18,7 @@ from warehouse_marl.modules import CentralisedAgentNetwork
 
 @register("masac", needs_state=True)
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """MASAC: decentralised categorical actors, twin state-conditioned Q-networks, learned temperature."""
     keys = env.keys
     actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
     q_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,

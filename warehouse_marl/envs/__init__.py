@@ -1,8 +1,33 @@
 """Environments: RWARE (``envs.rware``), adapters for MPE (``envs.mpe``) and VMAS (``envs.vmas``), and
 the seam the trainer reaches them through (``envs.seam``, ``envs.spec_info``, ``envs.keys``).
 
-Importing this package needs only torch, torchrl and tensordict: the PettingZoo adapter, mpe2 and
-vmas are imported when first used.
+:class:`RwareEnv` is a batch of ``B`` warehouses stepped as tensors (a TorchRL ``EnvBase`` of batch
+size ``[B]``, ``n`` agents). Its keys:
+
+- ``("agents", "observation")`` ``[B, n, D]`` float32 (71 values for tiny-2ag; image tasks
+  ``[B, n, C, k, k]``), ``("agents", "action")`` ``[B, n]`` int64 (NOOP, FORWARD, LEFT, RIGHT,
+  TOGGLE_LOAD: :class:`Action`), ``("agents", "action_mask")`` ``[B, n, 5]`` bool (``action_mask=True``);
+- ``("next", "agents", "reward")`` ``[B, n, 1]``; ``"done"`` / ``"terminated"`` / ``"truncated"``
+  ``[B, 1]`` bool (time and inactivity limits are truncations);
+- ``"state"`` ``[B, 6, H, W]`` uint8 (``include_state=True``) and ``("stats", "deliveries" |
+  "blocked_moves" | "idle_agents" | "chain_ties")`` ``[B, 1]`` int64.
+
+``get_state()`` / ``set_state(td)`` read and write the whole simulator state (positions ``(x, y)``,
+headings :class:`Direction`, carried shelves, the request queue, the step count); ``render(i)``
+draws warehouse ``i`` as an RGB array and :func:`record_episode` writes a GIF/MP4 of one episode.
+:func:`task_parameters` parses the task-id grammar (``tiny-2ag``, ``rware-small-4ag-hard-v2``,
+``rware-2x3-8h-4ag-4req-global-v2``, ...) and a :class:`Layout` is a custom floor plan
+(``RwareEnv(layout="x.x\\n...\\n.g.")``). :class:`RwareParallelEnv` is the PettingZoo
+``ParallelEnv`` view.
+
+:class:`EnvInfo` reads what an algorithm needs from any TorchRL multi-agent env's specs (agent
+group, ``n_agents``, observation shape, ``n_actions``, ``state_shape``, masks);
+:class:`MultiAgentKeys` spells a group's keys; :class:`EnvFamily` / :func:`register_family` /
+:func:`make_family` are the seam.
+
+Importing this package needs only torch, torchrl and tensordict: the PettingZoo adapter
+(pettingzoo, gymnasium), mpe2 and vmas are imported when first used; GIFs need Pillow, MP4s the
+``video`` extra.
 """
 
 from warehouse_marl.envs.keys import MultiAgentKeys
@@ -19,8 +44,10 @@ from warehouse_marl.envs.rware import (
     make_config,
     task_parameters,
 )
+from warehouse_marl.envs.rware.render import record_episode, render_state
 from warehouse_marl.envs.seam import FAMILIES, EnvFamily, EnvSettings, make_family, register_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo
+from warehouse_marl.envs.video import write_video
 
 __all__ = [
     "Action",
@@ -41,8 +68,11 @@ __all__ = [
     "WarehouseConfig",
     "make_config",
     "make_family",
+    "record_episode",
     "register_family",
+    "render_state",
     "task_parameters",
+    "write_video",
 ]
 
 
@@ -52,3 +82,7 @@ def __getattr__(name: str):
 
         return rware.RwareParallelEnv
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

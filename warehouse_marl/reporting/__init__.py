@@ -13,9 +13,17 @@ One module per job:
 - :mod:`~warehouse_marl.reporting.markdown`: ``report.md``;
 - :mod:`~warehouse_marl.reporting.cli`: the command line.
 
+From Python: ``make_report(["results/mpe"], Path("report"))`` writes the same files as the command
+line and returns the path of ``report.md``; ``load_runs(dirs) -> (runs, skipped)`` gives the
+:class:`Run` records (config, per-frame metrics, final greedy return); :data:`PAPER_FIGURES` are the
+paper's numbers.
+
 ``rliable`` comes with the ``report`` extra (``pip install 'warehouse-marl[report]'``).
 """
 
+from warehouse_marl.reporting.cli import make_report
+from warehouse_marl.reporting.paper import PAPER_FIGURES, PaperFigure, paper_figure
 from warehouse_marl.reporting.runs import ReportError, Run, SkippedRun, find_run_dirs, load_runs
 
-__all__ = ["ReportError", "Run", "SkippedRun", "find_run_dirs", "load_runs"]
+__all__ = ["PAPER_FIGURES", "PaperFigure", "ReportError", "Run", "SkippedRun", "find_run_dirs", "load_runs",
+           "make_report", "paper_figure"]

@@ -1,227 +1,30 @@
-"""Structured-config schemas of the Hydra app (``conf/``), with value checks.
+"""Structured-config schemas of the Hydra app (``conf/``).
 
-Hydra validates key names and types against these dataclasses when it composes the config;
+The schemas are the plain dataclasses of :mod:`warehouse_marl.training.settings`; this module
+registers them with Hydra's ConfigStore, and :func:`to_settings` turns a composed config back into
+them. Hydra validates key names and types against the dataclasses when it composes the config;
 :func:`to_settings` then instantiates them, running the ``__post_init__`` value checks.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any
-
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from warehouse_marl.algorithms.base import check_reward, default_reward
-from warehouse_marl.envs import families  # noqa: F401  (registers the env families and their schemas)
-from warehouse_marl.envs.seam import FAMILIES, EnvSettings
-from warehouse_marl.training.metrics import LOGGERS
-
-
-def _positive(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if value is None or value <= 0:
-            raise ValueError(f"{owner}.{name} must be > 0, got {value}")
-
-
-def _choice(owner: str, name: str, value: Any, choices) -> None:
-    if value not in choices:
-        raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: {sorted(choices)}")
-
-
-@dataclass
-class ModelSettings:
-    name: str = "mlp"  # mlp, or gru (recurrent agents for qmix / vdn / iql)
-    hidden: list[int] = field(default_factory=lambda: [64, 64])
-    hidden_size: int = 64  # GRU units
-    critic_hidden: list[int] = field(default_factory=lambda: [64, 64])
-    activation: str = "relu"
-    agent_id: bool = True
-
-    def __post_init__(self) -> None:
-        _choice("model", "name", self.name, {"mlp", "gru"})
-        _positive("model", hidden_size=self.hidden_size)
-        _choice("model", "activation", self.activation, {"relu", "tanh", "elu"})
-        if not self.hidden or any(width <= 0 for width in list(self.hidden) + list(self.critic_hidden)):
-            raise ValueError(f"model hidden widths must be positive, got {self.hidden} / {self.critic_hidden}")
-
-
-@dataclass
-class AlgoSettings:
-    """Fields every algorithm has."""
-
-    name: str = "ippo"
-    lr: float = 5e-4
-    optimizer: str = "adam"
-    max_grad_norm: float = 10.0
-    gamma: float = 0.99
-    num_envs: int = 64  # warehouses stepped together by the collector
-    frames_per_batch: int = 6400  # collected per iteration: num_envs x steps
-    # What the agents are trained on: "team" (the env family's team reward; every agent gets it
-    # unless a mixer regresses one team value) or "individual" (each agent's own reward).
-    # None: the algorithm's default, team for qmix / vdn and individual for the others.
-    reward: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.reward is None:
-            self.reward = default_reward(self.name)
-        check_reward(self.name, self.reward)
-        _positive("algo", lr=self.lr, max_grad_norm=self.max_grad_norm, frames_per_batch=self.frames_per_batch,
-                  num_envs=self.num_envs)
-        if self.frames_per_batch % self.num_envs:
-            raise ValueError(f"algo.frames_per_batch={self.frames_per_batch} must be a multiple of "
-                             f"algo.num_envs={self.num_envs} (every warehouse takes the same number of steps)")
-        _choice("algo", "optimizer", self.optimizer, {"adam", "rmsprop"})
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"algo.gamma must be in (0, 1], got {self.gamma}")
-
-
-@dataclass
-class OffPolicySettings(AlgoSettings):
-    buffer_size: int = 200_000  # transitions
-    batch_size: int = 4096  # transitions per update
-    updates_per_batch: int = 1
-    warmup_frames: int = 0
-    standardise_rewards: bool = False  # the paper: it "kills the sparse reward signal"
-    loss_function: str = "l2"
-    target_update: str = "hard"
-    target_update_interval: int = 200  # updates, for hard updates
-    target_tau: float = 0.005  # for soft updates
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _positive("algo", buffer_size=self.buffer_size, batch_size=self.batch_size,
-                  updates_per_batch=self.updates_per_batch, target_update_interval=self.target_update_interval,
-                  target_tau=self.target_tau)
-        _choice("algo", "target_update", self.target_update, {"hard", "soft"})
-        _choice("algo", "loss_function", self.loss_function, {"l1", "l2", "smooth_l1"})
-
-
-@dataclass
-class ValueDecompositionSettings(OffPolicySettings):
-    name: str = "qmix"
-    double_q: bool = True
-    eps_start: float = 1.0
-    eps_end: float = 0.05
-    eps_anneal_frames: int = 50_000
-    mixing_embed_dim: int = 32
-    hypernet_layers: int = 2
-    hypernet_embed: int = 64
-    hypernet_shared_trunk: bool = False  # share the hypernetworks' first layer (faster, not EPyMARL's)
-    # Recurrent agents (model=gru): sequences replayed instead of transitions.
-    seq_len: int = 64  # steps per replayed sequence (episodes may start inside one)
-    sequences_per_update: int = 32
-    burn_in: int = 0  # leading steps that only warm the hidden state up
-    stored_hidden: bool = True  # start from the hidden state stored at collection (else zeros)
-    td_lambda: float = 0.0  # 0: TD(0) targets; in (0, 1]: TD(lambda) along the sequence
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _choice("algo", "name", self.name, {"qmix", "vdn", "iql"})
-        _positive("algo", seq_len=self.seq_len, sequences_per_update=self.sequences_per_update)
-        if not 0 <= self.burn_in < self.seq_len:
-            raise ValueError(f"algo.burn_in must be in 0..seq_len-1 ({self.seq_len - 1}), got {self.burn_in}")
-        if not 0 <= self.td_lambda <= 1:
-            raise ValueError(f"algo.td_lambda must be in [0, 1], got {self.td_lambda}")
-        _choice("algo", "hypernet_layers", self.hypernet_layers, {1, 2})
-        if not 0 <= self.eps_end <= self.eps_start <= 1:
-            raise ValueError(f"need 0 <= algo.eps_end <= algo.eps_start <= 1, got {self.eps_end}, {self.eps_start}")
-
-
-@dataclass
-class SACSettings(OffPolicySettings):
-    name: str = "masac"
-    # RWARE's rewards are sparse and small: a large initial temperature drowns them (the paper's
-    # MASAC "learned nothing" with defaults); these values learn the easy corridor in 300k frames.
-    alpha_init: float = 0.05
-    target_entropy_weight: float = 0.2
-    target_update: str = "soft"
-    loss_function: str = "smooth_l1"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _choice("algo", "name", self.name, {"masac"})
-
-
-@dataclass
-class PPOSettings(AlgoSettings):
-    name: str = "ippo"
-    epochs: int = 4
-    minibatch_size: int = 4096
-    clip_epsilon: float = 0.2
-    entropy_coef: float = 0.01
-    critic_coef: float = 1.0
-    gae_lambda: float = 0.95
-    normalize_advantage: bool = True
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        _choice("algo", "name", self.name, {"ippo", "mappo"})
-        _positive("algo", epochs=self.epochs, minibatch_size=self.minibatch_size, clip_epsilon=self.clip_epsilon)
-
-
-@dataclass
-class WandbSettings:
-    mode: str = "offline"
-    project: str = "warehouse-marl"
-
-    def __post_init__(self) -> None:
-        _choice("logger.wandb", "mode", self.mode, {"offline", "online"})
-
-
-@dataclass
-class LoggerSettings:
-    backends: list[str] = field(default_factory=lambda: ["csv"])
-    wandb: WandbSettings = field(default_factory=WandbSettings)
-
-    def __post_init__(self) -> None:
-        for backend in self.backends:
-            _choice("logger", "backends", backend, set(LOGGERS))
-
-
-@dataclass
-class TrainSettings:
-    total_frames: int = 10_240_000
-    log_interval: int = 256_000  # frames between log rows
-    eval_interval: int = 1_024_000  # frames between greedy evaluations
-    eval_episodes: int = 32
-    checkpoint_interval: int = 2_048_000  # frames between checkpoints
-    keep_checkpoints: int = 3  # periodic checkpoints kept besides last.pt
-    progress_bar: bool = True
-    gif: bool = True  # write a greedy evaluation episode at the end
-
-    def __post_init__(self) -> None:
-        _positive("train", total_frames=self.total_frames, log_interval=self.log_interval,
-                  eval_interval=self.eval_interval, eval_episodes=self.eval_episodes,
-                  checkpoint_interval=self.checkpoint_interval)
-        if self.keep_checkpoints < 0:
-            raise ValueError(f"train.keep_checkpoints must be >= 0, got {self.keep_checkpoints}")
-
-
-@dataclass
-class TrainConfig:
-    env: Any = None  # one of the env families' schemas, chosen by the `env` group
-    algo: Any = None  # one of the algorithm schemas, chosen by the `algo` group
-    model: ModelSettings = field(default_factory=ModelSettings)
-    logger: LoggerSettings = field(default_factory=LoggerSettings)
-    train: TrainSettings = field(default_factory=TrainSettings)
-    seed: int = 0
-    device: str = "cpu"
-    resume: Any = False  # true: continue this run directory's last checkpoint; or a run dir / .pt path
-    run_dir: str = "."
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.env, EnvSettings):
-            raise ValueError("env must be chosen from the env config group (e.g. env=tiny_2ag)")
-        if not self.env.name:
-            self.env.name = self.env.task
-        if not isinstance(self.algo, AlgoSettings):
-            raise ValueError("algo must be chosen from the algo config group (e.g. algo=ippo)")
-        if self.model.name == "gru" and not isinstance(self.algo, ValueDecompositionSettings):
-            raise ValueError(f"model=gru is supported by qmix, vdn and iql; {self.algo.name} uses model=mlp")
-        if not isinstance(self.resume, (bool, str)):
-            raise ValueError(f"resume must be true/false or a path, got {self.resume!r}")
-
+from warehouse_marl.envs.seam import FAMILIES
+from warehouse_marl.training.settings import (  # noqa: F401  (re-exported: the schemas' historical home)
+    AlgoSettings,
+    LoggerSettings,
+    ModelSettings,
+    OffPolicySettings,
+    PPOSettings,
+    SACSettings,
+    TrainConfig,
+    TrainSettings,
+    ValueDecompositionSettings,
+    WandbSettings,
+    algo_schema_for,
+)
 
 ALGO_SCHEMAS = {"ppo_schema": PPOSettings, "value_decomposition_schema": ValueDecompositionSettings,
                 "sac_schema": SACSettings}
@@ -247,10 +50,3 @@ def to_settings(cfg: DictConfig) -> TrainConfig:
     return settings
 
 
-def algo_schema_for(name: str) -> type[AlgoSettings]:
-    """The schema of algorithm ``name`` (to rebuild a config saved in a checkpoint)."""
-    for schema, names in ((PPOSettings, ("ippo", "mappo")), (ValueDecompositionSettings, ("qmix", "vdn", "iql")),
-                          (SACSettings, ("masac",))):
-        if name in names:
-            return schema
-    raise ValueError(f"Unknown algorithm {name!r}")

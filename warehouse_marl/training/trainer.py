@@ -20,11 +20,11 @@ from warehouse_marl.envs.keys import MultiAgentKeys
 from warehouse_marl.envs.seam import EnvFamily, make_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo, find_group
 from warehouse_marl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
-from warehouse_marl.training.config import TrainConfig
 from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy, record_episode
 from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
 from warehouse_marl.training.replay import Compactor
+from warehouse_marl.training.settings import TrainConfig
 
 RUN_FILES = ("config.yaml", "metrics.csv", "checkpoints")  # what makes a directory hold a run
 
