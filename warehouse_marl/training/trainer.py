@@ -161,7 +161,9 @@ class Trainer:
         config = self.config
         frames_per_batch = config.algo.frames_per_batch
         collector = Collector(self.env, self.parts.collection_policy, frames_per_batch=frames_per_batch,
-                              total_frames=max(remaining, frames_per_batch), trust_policy=True)
+                              total_frames=max(remaining, frames_per_batch), trust_policy=True,
+                              # the env transforms a policy needs come from parts.env_transforms
+                              auto_register_policy_transforms=False)
         finished_episodes: dict[str, list[float]] = {}
         # fps counts collection and learning only: evaluation and checkpoint time is set aside.
         window_start, window_frames, window_losses, paused = time.perf_counter(), 0, [], 0.0
