@@ -1,4 +1,5 @@
-"""Learning curves: one PNG per report section (matplotlib's Agg backend, no display needed)."""
+"""Learning curves: one PNG per report section (a pyplot-free matplotlib Figure: no display needed, and the
+caller's backend, such as a notebook's inline one, is left alone)."""
 
 from __future__ import annotations
 
@@ -11,12 +12,10 @@ from warehouse_marl.reporting.aggregate import Section
 def plot_section(section: Section, png: Path) -> Path:
     """Draw every variant's mean greedy team return against frames with its 95% bootstrap band over
     seeds, and the paper's figures for the section's task and protocol as grey dashed lines; write ``png``."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig = Figure(figsize=(7, 4.5))
+    ax = fig.subplots()
     for curve, variant in zip(section.curves, section.variants):
         if not curve.frames:
             continue
@@ -35,5 +34,4 @@ def plot_section(section: Section, png: Path) -> Path:
         ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(png, dpi=100)
-    plt.close(fig)
     return png

@@ -115,13 +115,12 @@ class RunMetrics:
 
 def plot_learning_curve(metrics_csv: Path, png: Path, title: str = "") -> Path | None:
     """Team return (training episodes and greedy evaluation) against frames."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A Figure without pyplot: no display needed, and the caller's backend (a notebook's inline one) is left alone.
+    from matplotlib.figure import Figure
 
     rows = MetricsTable(metrics_csv).rows
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     for key, label in (("train/team_return", "training episodes"), ("eval/team_return", "greedy evaluation")):
         points = [(row["frames"], row[key]) for row in rows if key in row]
         if points:
@@ -134,5 +133,4 @@ def plot_learning_curve(metrics_csv: Path, png: Path, title: str = "") -> Path |
     ax.legend()
     fig.tight_layout()
     fig.savefig(png, dpi=100)
-    plt.close(fig)
     return png
