@@ -60,12 +60,13 @@ def loaded_heavy_modules(names: list[tuple[str, str]]) -> dict[str, set[str]]:
 
 
 def test_public_names_load_no_heavy_module():
-    """envs, modules, algorithms and training (the settings first: they must not need Hydra or OmegaConf)."""
+    """envs, modules, algorithms and training, in dependency order (each name is charged with what it
+    brings in), then the settings module itself: it must need neither Hydra nor OmegaConf."""
     settings = [("warehouse_marl.training.settings", name) for name in
                 ("TrainConfig", "ModelSettings", "PPOSettings", "ValueDecompositionSettings", "SACSettings",
                  "TrainSettings", "LoggerSettings")]
-    plain = settings + [(package, name) for package in PACKAGES if package not in PACKAGE_ALLOWS
-                        for name in public_names(package) if (package, name) not in NEEDS]
+    plain = [(package, name) for package in PACKAGES if package not in PACKAGE_ALLOWS
+             for name in public_names(package) if (package, name) not in NEEDS] + settings
     assert len(plain) > 50
     loaded = {name: heavy for name, heavy in loaded_heavy_modules(plain).items() if heavy}
     assert not loaded, f"these public names loaded heavy modules: {loaded}"
