@@ -42,6 +42,9 @@ def test_stored_notebook_reads_well(name):
     counts = [cell.execution_count for cell in code]
     assert counts == sorted(counts), f"{name} was executed out of order: {counts}"
     for index, cell in enumerate(notebook.cells):
+        if cell.cell_type == "code" and "plt.show()" in cell.source:  # a figure that never showed is a bug
+            assert any("image/png" in output.get("data", {}) for output in cell.outputs), \
+                f"{name} cell {index} draws a figure but stores no image (a non-inline matplotlib backend?)"
         for output in cell.get("outputs", []):
             assert output.output_type != "error", f"{name} cell {index} stores an error"
             if output.output_type == "stream":
