@@ -41,6 +41,7 @@ class JointActionDiscreteSACLoss(DiscreteSACLoss):
 
 @register("masac", needs_state=True)
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
+    """MASAC: decentralised categorical actors, twin state-conditioned Q-networks, learned temperature."""
     keys = env.keys
     actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
     if algo.critic == "joint_actions":

@@ -20,11 +20,11 @@ from warehouse_marl.envs.keys import MultiAgentKeys
 from warehouse_marl.envs.seam import EnvFamily, make_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo, find_group
 from warehouse_marl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
-from warehouse_marl.training.config import TrainConfig
 from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy, record_episode
 from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
 from warehouse_marl.training.replay import Compactor
+from warehouse_marl.training.settings import TrainConfig
 
 RUN_FILES = ("config.yaml", "metrics.csv", "checkpoints")  # what makes a directory hold a run
 
@@ -162,7 +162,9 @@ class Trainer:
         config = self.config
         frames_per_batch = config.algo.frames_per_batch
         collector = Collector(self.env, self.parts.collection_policy, frames_per_batch=frames_per_batch,
-                              total_frames=max(remaining, frames_per_batch), trust_policy=True)
+                              total_frames=max(remaining, frames_per_batch), trust_policy=True,
+                              # the env transforms a policy needs come from parts.env_transforms
+                              auto_register_policy_transforms=False)
         finished_episodes: dict[str, list[float]] = {}
         # fps counts collection and learning only: evaluation and checkpoint time is set aside.
         window_start, window_frames, window_losses, paused = time.perf_counter(), 0, [], 0.0
