@@ -4,4 +4,5 @@ Each family's own heavy dependencies (mpe2, vmas) are imported only when one of 
 """
 
 from warehouse_marl.envs import mpe, vmas  # noqa: F401  (registration)
+from warehouse_marl.envs.continuous import family as continuous_family  # noqa: F401  (registration)
 from warehouse_marl.envs.rware import family  # noqa: F401  (registration)

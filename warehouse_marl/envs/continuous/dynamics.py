@@ -1,0 +1,245 @@
+"""The rules of the continuous warehouse as pure functions of tensors (no Python loop over envs or robots).
+
+One *decision* (one ``env.step``) applies every robot's action for ``substeps`` physics ticks:
+
+1. **Kinematics** (unicycle): FORWARD/BACKWARD translate by ``move_speed * physics_dt`` along the
+   heading per tick, TURN_LEFT/TURN_RIGHT rotate by ``turn_speed * physics_dt``.
+2. **Collisions**, resolved every tick: a robot's translation is accepted only when its new disc
+   stays on the floor, touches no shelf rectangle, and overlaps neither the other robots' current
+   discs nor their proposed ones (a robot that is itself blocked proposes its current disc). That
+   rule keeps every pair apart whichever of the two moves, so robots never overlap, in one pass.
+   A robot blocked in any tick of a decision counts one collision.
+3. **PICKUP_DROP**, after the move: a carrying robot drops its package at its centre; a free robot
+   picks up the nearest free package within ``pickup_range`` (requested packages first; when two
+   robots reach for the same one the nearer wins, ties to the lower index).
+4. **Deliveries**: a *requested* package dropped within ``zone_radius`` of a zone's centre is
+   delivered: it pays, goes back to its home position on its shelf and its request is replaced by
+   a random package that was not requested (the delivered packages themselves only when no other is
+   left). Dropping an unrequested package in a zone does nothing but drop it.
+5. **Rewards**: +1 per delivery (to the deliverer, or to every robot with ``reward_type='team'``),
+   plus the optional shaping ``Phi(s') - Phi(s)`` with ``Phi = -shaping * distance to the target``
+   (:func:`targets`), minus the optional ``collision_penalty`` per blocked robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig
+from warehouse_marl.envs.continuous.layout import Layout
+from warehouse_marl.envs.continuous.types import Action, ContinuousState, StepInfo
+
+
+@dataclass(frozen=True)
+class Rules:
+    """The constants one decision needs (plain Python numbers, so compiled code specialises on them)."""
+
+    n_robots: int
+    n_packages: int
+    request_queue_size: int
+    substeps: int
+    step_length: float  # metres per tick
+    turn_step: float  # radians per tick
+    decision_seconds: float
+    move_speed: float
+    radius: float
+    pickup_range: float
+    zone_radius: float
+    max_steps: int
+    team_reward: bool
+    shaping: float
+    collision_penalty: float
+
+    @classmethod
+    def from_config(cls, config: ContinuousWarehouseConfig) -> Rules:
+        return cls(n_robots=config.n_robots, n_packages=config.n_packages,
+                   request_queue_size=config.request_queue_size, substeps=config.substeps,
+                   step_length=config.move_speed * config.physics_dt,
+                   turn_step=math.radians(config.turn_speed_deg) * config.physics_dt,
+                   decision_seconds=config.decision_seconds, move_speed=config.move_speed,
+                   radius=config.robot_radius, pickup_range=config.pickup_range, zone_radius=config.zone_radius,
+                   max_steps=config.max_steps, team_reward=config.reward_type == "team", shaping=config.shaping,
+                   collision_penalty=config.collision_penalty)
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """``angle`` in ``[-pi, pi)``."""
+    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+
+
+def initial_state(layout: Layout, rules: Rules, batch: int, generator: torch.Generator) -> ContinuousState:
+    """``batch`` fresh warehouses: robots on distinct spawn points with random headings, packages at
+    home, ``request_queue_size`` distinct random requests."""
+    device = layout.spawn_points.device
+    n, P, R = rules.n_robots, rules.n_packages, rules.request_queue_size
+    spawn = torch.rand(batch, layout.spawn_points.shape[0], generator=generator, device=device).argsort(1)[:, :n]
+    robot_pos = layout.spawn_points[spawn]
+    heading = (torch.rand(batch, n, generator=generator, device=device) * 2 - 1) * math.pi
+    queue = torch.rand(batch, P, generator=generator, device=device).argsort(1)[:, :R]
+    return ContinuousState(
+        robot_pos=robot_pos, robot_heading=wrap_angle(heading), robot_velocity=torch.zeros_like(robot_pos),
+        robot_carrying=torch.full((batch, n), -1, dtype=torch.int64, device=device),
+        package_pos=layout.package_home.expand(batch, P, 2).clone(), request_queue=queue,
+        step_count=torch.zeros(batch, dtype=torch.int64, device=device))
+
+
+def requested_mask(queue: torch.Tensor, n_packages: int) -> torch.Tensor:
+    """``[B, P]`` bool: which packages the queue ``[B, R]`` requests."""
+    return (queue.unsqueeze(-1) == torch.arange(n_packages, device=queue.device)).any(1)
+
+
+def holder_matrix(carrying: torch.Tensor, n_packages: int) -> torch.Tensor:
+    """``[B, n, P]`` bool: robot ``i`` carries package ``p``."""
+    return carrying.unsqueeze(-1) == torch.arange(n_packages, device=carrying.device)
+
+
+def targets(layout: Layout, rules: Rules, state: ContinuousState):
+    """Each robot's current target: the nearest zone while it carries a requested package, else the
+    nearest requested package nobody carries.
+
+    Returns:
+        ``(target_pos [B, n, 2], has_target [B, n] bool, carrying_requested [B, n] bool, requested [B, P] bool)``.
+        ``has_target`` is False when every requested package is carried by other robots.
+    """
+    carrying = state.robot_carrying
+    requested = requested_mask(state.request_queue, rules.n_packages)
+    carried = holder_matrix(carrying, rules.n_packages).any(1)
+    carrying_requested = (carrying >= 0) & requested.gather(1, carrying.clamp(min=0))
+    pos = state.robot_pos
+    package_distance = (pos.unsqueeze(2) - state.package_pos.unsqueeze(1)).norm(dim=-1)  # [B, n, P]
+    available = (requested & ~carried).unsqueeze(1)
+    package_distance = torch.where(available, package_distance, torch.full_like(package_distance, math.inf))
+    nearest_package = package_distance.argmin(-1)  # [B, n]
+    package_target = state.package_pos.gather(1, nearest_package.unsqueeze(-1).expand(-1, -1, 2))
+    zone_distance = (pos.unsqueeze(2) - layout.zone_center).norm(dim=-1)  # [B, n, Z]
+    zone_target = layout.zone_center[zone_distance.argmin(-1)]
+    target = torch.where(carrying_requested.unsqueeze(-1), zone_target, package_target)
+    has_target = carrying_requested | available.any(-1)
+    return target, has_target, carrying_requested, requested
+
+
+def potential(rules: Rules, robot_pos: torch.Tensor, target: torch.Tensor, has_target: torch.Tensor) -> torch.Tensor:
+    """``Phi [B, n]``: ``-shaping * distance to the target`` (0 without a target)."""
+    distance = (target - robot_pos).norm(dim=-1)
+    return torch.where(has_target, -rules.shaping * distance, torch.zeros_like(distance))
+
+
+def move(layout: Layout, rules: Rules, pos: torch.Tensor, heading: torch.Tensor, actions: torch.Tensor):
+    """Kinematics and collision resolution over the decision's physics ticks.
+
+    Args:
+        pos: ``[B, n, 2]``; heading: ``[B, n]``; actions: ``[B, n]`` int64.
+
+    Returns:
+        ``(pos [B, n, 2], heading [B, n], blocked [B, n] bool)``.
+    """
+    n, radius = rules.n_robots, rules.radius
+    drive = ((actions == Action.FORWARD).to(pos.dtype) - (actions == Action.BACKWARD).to(pos.dtype))
+    turn = ((actions == Action.TURN_LEFT).to(pos.dtype) - (actions == Action.TURN_RIGHT).to(pos.dtype))
+    translating = drive != 0
+    stride = (drive * rules.step_length).unsqueeze(-1)
+    low, high = radius, layout.size - radius
+    other = ~torch.eye(n, dtype=torch.bool, device=pos.device)
+    min_gap_sq = (2 * radius) ** 2
+    blocked = torch.zeros_like(translating)
+    for _ in range(rules.substeps):
+        heading = wrap_angle(heading + turn * rules.turn_step)
+        proposed = pos + stride * torch.stack([heading.cos(), heading.sin()], -1)
+        on_floor = ((proposed >= low) & (proposed <= high)).all(-1)
+        shelf_gap = torch.maximum(layout.shelf_low - proposed.unsqueeze(2),
+                                  proposed.unsqueeze(2) - layout.shelf_high).clamp(min=0)  # [B, n, S, 2]
+        clear_of_shelves = (shelf_gap.square().sum(-1) >= radius * radius).all(-1)
+        free = translating & on_floor & clear_of_shelves
+        candidate = torch.where(free.unsqueeze(-1), proposed, pos)
+        to_candidates = (proposed.unsqueeze(2) - candidate.unsqueeze(1)).square().sum(-1)  # [B, n, n]
+        to_current = (proposed.unsqueeze(2) - pos.unsqueeze(1)).square().sum(-1)
+        clash = (((to_candidates < min_gap_sq) | (to_current < min_gap_sq)) & other).any(-1)
+        accepted = free & ~clash
+        pos = torch.where(accepted.unsqueeze(-1), proposed, pos)
+        blocked = blocked | (translating & ~accepted)
+    return pos, heading, blocked
+
+
+def transition(layout: Layout, rules: Rules, state: ContinuousState, actions: torch.Tensor,
+               draw: torch.Tensor) -> tuple[ContinuousState, StepInfo]:
+    """One decision for every environment.
+
+    Args:
+        state: the current state; actions: ``[B, n]`` int64 (valid :class:`Action` values).
+        draw: ``[B, P]`` uniforms in ``[0, 1)`` ranking the candidates for replacement requests.
+
+    Returns:
+        ``(next_state, info)``.
+    """
+    n, P = rules.n_robots, rules.n_packages
+    robot_index = torch.arange(n, device=actions.device)
+    if rules.shaping:
+        old_target, old_has_target, _, _ = targets(layout, rules, state)
+        old_potential = potential(rules, state.robot_pos, old_target, old_has_target)
+
+    pos, heading, blocked = move(layout, rules, state.robot_pos, state.robot_heading, actions)
+    velocity = (pos - state.robot_pos) / rules.decision_seconds
+
+    carrying = state.robot_carrying
+    holder = holder_matrix(carrying, P)  # [B, n, P]
+    carried = holder.any(1)
+    # Carried packages travel with their robots.
+    package_pos = torch.where(carried.unsqueeze(-1), torch.einsum("bnp,bnd->bpd", holder.to(pos.dtype), pos),
+                              state.package_pos)
+    requested = requested_mask(state.request_queue, P)
+    toggle = actions == Action.PICKUP_DROP
+    dropping = toggle & (carrying >= 0)
+    in_zone = ((pos.unsqueeze(2) - layout.zone_center).square().sum(-1) <= rules.zone_radius ** 2).any(-1)
+    delivering = dropping & in_zone & requested.gather(1, carrying.clamp(min=0))  # [B, n]
+
+    # Pick-ups: each free robot reaches for its nearest free package in range (requested first).
+    distance = (pos.unsqueeze(2) - package_pos.unsqueeze(1)).norm(dim=-1)  # [B, n, P]
+    reachable = (distance <= rules.pickup_range) & ~carried.unsqueeze(1)
+    preference = distance + (~requested).unsqueeze(1).to(distance.dtype) * (4 * rules.pickup_range + 1)
+    preference = torch.where(reachable, preference, torch.full_like(preference, math.inf))
+    best, choice = preference.min(-1)  # [B, n]
+    reaching = toggle & (carrying < 0) & torch.isfinite(best)
+    claims = torch.where(reaching.unsqueeze(-1) & (choice.unsqueeze(-1) == torch.arange(P, device=choice.device)),
+                         best.unsqueeze(-1), torch.full_like(preference, math.inf))  # [B, n, P]
+    winner = claims.argmin(1)  # [B, P]: lowest index among equal claims
+    picked = reaching & (winner.gather(1, choice) == robot_index)
+
+    new_carrying = torch.where(dropping, torch.full_like(carrying, -1), carrying)
+    new_carrying = torch.where(picked, choice, new_carrying)
+    new_holder = holder_matrix(new_carrying, P)
+    now_carried = new_holder.any(1)
+    package_pos = torch.where(now_carried.unsqueeze(-1),
+                              torch.einsum("bnp,bnd->bpd", new_holder.to(pos.dtype), pos), package_pos)
+    delivered = (holder & delivering.unsqueeze(-1)).any(1)  # [B, P]
+    package_pos = torch.where(delivered.unsqueeze(-1), layout.package_home, package_pos)
+
+    # Replacement requests: unrequested packages first (random order), then the delivered ones.
+    tier = torch.where(~requested, 2.0, torch.where(delivered, 1.0, -math.inf))
+    order = (draw + tier).argsort(1, descending=True)  # [B, P]
+    rank = (delivering.cumsum(1) - 1).clamp(min=0)
+    replacement = order.gather(1, rank)  # [B, n]
+    queue = state.request_queue
+    match = (queue.unsqueeze(1) == carrying.unsqueeze(-1)) & delivering.unsqueeze(-1)  # [B, n, R]
+    replaced = match.any(1)
+    new_queue = torch.where(replaced, (match * replacement.unsqueeze(-1)).sum(1), queue)
+
+    step_count = state.step_count + 1
+    next_state = ContinuousState(robot_pos=pos, robot_heading=heading, robot_velocity=velocity,
+                                 robot_carrying=new_carrying, package_pos=package_pos, request_queue=new_queue,
+                                 step_count=step_count)
+    deliveries = delivering.sum(1)
+    if rules.team_reward:
+        reward = deliveries.to(pos.dtype).unsqueeze(-1).expand(-1, n)
+    else:
+        reward = delivering.to(pos.dtype)
+    if rules.shaping:
+        new_target, new_has_target, _, _ = targets(layout, rules, next_state)
+        reward = reward + potential(rules, pos, new_target, new_has_target) - old_potential
+    if rules.collision_penalty:
+        reward = reward - rules.collision_penalty * blocked.to(pos.dtype)
+    info = StepInfo(reward=reward, deliveries=deliveries, collisions=blocked.sum(1), delivered_by=delivering,
+                    truncated=step_count >= rules.max_steps)
+    return next_state, info

@@ -1,0 +1,111 @@
+"""The continuous warehouse behind the environment seam: ``conf/env/continuous_warehouse.yaml``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from torchrl.envs import EnvBase
+
+from warehouse_marl.envs.continuous.config import make_config
+from warehouse_marl.envs.continuous.env import STAT_KEYS, ContinuousWarehouseEnv
+from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
+
+
+@dataclass
+class ContinuousOverrides:
+    """The :class:`~warehouse_marl.envs.continuous.config.ContinuousWarehouseConfig` fields; None keeps
+    the task's value (``env.overrides.n_robots=16`` on the command line)."""
+
+    width: float | None = None
+    height: float | None = None
+    n_robots: int | None = None
+    robot_radius: float | None = None
+    shelf_columns: int | None = None
+    shelf_rows: int | None = None
+    shelf_length: float | None = None
+    shelf_depth: float | None = None
+    shelf_region: Any = None  # [low, high]
+    n_packages: int | None = None
+    request_queue_size: int | None = None
+    n_zones: int | None = None
+    zone_radius: float | None = None
+    zone_y: float | None = None
+    pickup_range: float | None = None
+    move_speed: float | None = None
+    turn_speed_deg: float | None = None
+    physics_dt: float | None = None
+    substeps: int | None = None
+    max_steps: int | None = None
+    n_rays: int | None = None
+    lidar_range: float | None = None
+    lidar_hit_types: bool | None = None
+    observation_layout: str | None = None  # lidar, paper
+    reward_type: str | None = None  # individual, team
+    shaping: float | None = None
+    collision_penalty: float | None = None
+
+
+@dataclass
+class ContinuousSettings(EnvSettings):
+    family: str = "continuous"
+    task: str = "default"
+    overrides: ContinuousOverrides = field(default_factory=ContinuousOverrides)
+    compile: bool = False  # torch.compile the pure step (faster at large batch sizes)
+
+
+@register_family
+class ContinuousFamily(EnvFamily):
+    """:class:`~warehouse_marl.envs.continuous.ContinuousWarehouseEnv`: float observations, native state,
+    deliveries and collisions as stats."""
+
+    name = "continuous"
+    settings_class = ContinuousSettings
+    stats = STAT_KEYS
+    native_state = True
+    supports_action_mask = True
+    can_render = True
+
+    def __init__(self, settings: ContinuousSettings):
+        super().__init__(settings)
+        if "shelf_region" in self.parameters:
+            self.parameters["shelf_region"] = tuple(self.parameters["shelf_region"])
+        self.config = make_config(settings.task, **self.parameters)  # bad tasks / parameters fail here
+
+    def make(self, num_envs: int, *, seed: int, device: torch.device | str, state: bool) -> EnvBase:
+        settings = self.settings
+        return ContinuousWarehouseEnv(settings.task, num_envs=num_envs, device=device, seed=seed,
+                                      include_state=state and settings.state == "native",
+                                      action_mask=settings.action_mask, compile_dynamics=settings.compile,
+                                      **self.parameters)
+
+    def episode_length(self) -> int:
+        return self.config.max_steps
+
+    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
+        # A team reward pays every robot for each delivery: the team earned it once.
+        if self.config.reward_type == "team":
+            return reward.mean(-2)
+        return reward.sum(-2)
+
+    def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:
+        return _base(env).render(env_index)
+
+    def rng_state(self, env: EnvBase) -> torch.Tensor:
+        return _base(env)._generator.get_state()
+
+    def set_rng_state(self, env: EnvBase, state: torch.Tensor) -> None:
+        _base(env)._generator.set_state(state)
+
+    def describe(self) -> str:
+        config = self.config
+        return (f"{self.settings.name} (continuous {self.settings.task}, {config.n_robots} robots, "
+                f"{config.n_rays} LIDAR rays, {config.max_steps}-step episodes)")
+
+
+def _base(env: EnvBase) -> ContinuousWarehouseEnv:
+    from torchrl.envs import TransformedEnv
+
+    return env.base_env if isinstance(env, TransformedEnv) else env
