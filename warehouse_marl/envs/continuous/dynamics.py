@@ -32,6 +32,11 @@ from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig
 from warehouse_marl.envs.continuous.layout import Layout
 from warehouse_marl.envs.continuous.types import Action, ContinuousState, StepInfo
 
+# Plain ints: torch.compile cannot trace tensor comparisons with IntEnum members.
+FORWARD, BACKWARD, TURN_LEFT, TURN_RIGHT, PICKUP_DROP = (int(Action.FORWARD), int(Action.BACKWARD),
+                                                         int(Action.TURN_LEFT), int(Action.TURN_RIGHT),
+                                                         int(Action.PICKUP_DROP))
+
 
 @dataclass(frozen=True)
 class Rules:
@@ -96,6 +101,17 @@ def holder_matrix(carrying: torch.Tensor, n_packages: int) -> torch.Tensor:
     return carrying.unsqueeze(-1) == torch.arange(n_packages, device=carrying.device)
 
 
+def carried_positions(holder: torch.Tensor, robot_pos: torch.Tensor) -> torch.Tensor:
+    """``[B, P, 2]``: the position of each package's carrier (zeros for packages nobody carries)."""
+    return (holder.unsqueeze(-1) * robot_pos.unsqueeze(2)).sum(1)
+
+
+def _lower(count: int, like: torch.Tensor) -> torch.Tensor:
+    """``[count, count]`` bool: ``[p, q]`` is ``q < p``."""
+    index = torch.arange(count, device=like.device)
+    return index.unsqueeze(0) < index.unsqueeze(1)
+
+
 def targets(layout: Layout, rules: Rules, state: ContinuousState):
     """Each robot's current target: the nearest zone while it carries a requested package, else the
     nearest requested package nobody carries.
@@ -137,8 +153,8 @@ def move(layout: Layout, rules: Rules, pos: torch.Tensor, heading: torch.Tensor,
         ``(pos [B, n, 2], heading [B, n], blocked [B, n] bool)``.
     """
     n, radius = rules.n_robots, rules.radius
-    drive = ((actions == Action.FORWARD).to(pos.dtype) - (actions == Action.BACKWARD).to(pos.dtype))
-    turn = ((actions == Action.TURN_LEFT).to(pos.dtype) - (actions == Action.TURN_RIGHT).to(pos.dtype))
+    drive = ((actions == FORWARD).to(pos.dtype) - (actions == BACKWARD).to(pos.dtype))
+    turn = ((actions == TURN_LEFT).to(pos.dtype) - (actions == TURN_RIGHT).to(pos.dtype))
     translating = drive != 0
     stride = (drive * rules.step_length).unsqueeze(-1)
     low, high = radius, layout.size - radius
@@ -148,11 +164,13 @@ def move(layout: Layout, rules: Rules, pos: torch.Tensor, heading: torch.Tensor,
     for _ in range(rules.substeps):
         heading = wrap_angle(heading + turn * rules.turn_step)
         proposed = pos + stride * torch.stack([heading.cos(), heading.sin()], -1)
-        on_floor = ((proposed >= low) & (proposed <= high)).all(-1)
-        shelf_gap = torch.maximum(layout.shelf_low - proposed.unsqueeze(2),
-                                  proposed.unsqueeze(2) - layout.shelf_high).clamp(min=0)  # [B, n, S, 2]
-        clear_of_shelves = (shelf_gap.square().sum(-1) >= radius * radius).all(-1)
-        free = translating & on_floor & clear_of_shelves
+        free = translating & ((proposed >= low) & (proposed <= high)).all(-1)
+        x, y = proposed[..., 0], proposed[..., 1]
+        # One static shelf at a time (layout constants): fuses into one pass when compiled.
+        for box_low_x, box_low_y, box_high_x, box_high_y in layout.shelf_boxes:
+            gap_x = torch.maximum(box_low_x - x, x - box_high_x).clamp(min=0)
+            gap_y = torch.maximum(box_low_y - y, y - box_high_y).clamp(min=0)
+            free = free & (gap_x * gap_x + gap_y * gap_y >= radius * radius)
         candidate = torch.where(free.unsqueeze(-1), proposed, pos)
         to_candidates = (proposed.unsqueeze(2) - candidate.unsqueeze(1)).square().sum(-1)  # [B, n, n]
         to_current = (proposed.unsqueeze(2) - pos.unsqueeze(1)).square().sum(-1)
@@ -187,10 +205,9 @@ def transition(layout: Layout, rules: Rules, state: ContinuousState, actions: to
     holder = holder_matrix(carrying, P)  # [B, n, P]
     carried = holder.any(1)
     # Carried packages travel with their robots.
-    package_pos = torch.where(carried.unsqueeze(-1), torch.einsum("bnp,bnd->bpd", holder.to(pos.dtype), pos),
-                              state.package_pos)
+    package_pos = torch.where(carried.unsqueeze(-1), carried_positions(holder, pos), state.package_pos)
     requested = requested_mask(state.request_queue, P)
-    toggle = actions == Action.PICKUP_DROP
+    toggle = actions == PICKUP_DROP
     dropping = toggle & (carrying >= 0)
     in_zone = ((pos.unsqueeze(2) - layout.zone_center).square().sum(-1) <= rules.zone_radius ** 2).any(-1)
     delivering = dropping & in_zone & requested.gather(1, carrying.clamp(min=0))  # [B, n]
@@ -211,16 +228,19 @@ def transition(layout: Layout, rules: Rules, state: ContinuousState, actions: to
     new_carrying = torch.where(picked, choice, new_carrying)
     new_holder = holder_matrix(new_carrying, P)
     now_carried = new_holder.any(1)
-    package_pos = torch.where(now_carried.unsqueeze(-1),
-                              torch.einsum("bnp,bnd->bpd", new_holder.to(pos.dtype), pos), package_pos)
+    package_pos = torch.where(now_carried.unsqueeze(-1), carried_positions(new_holder, pos), package_pos)
     delivered = (holder & delivering.unsqueeze(-1)).any(1)  # [B, P]
     package_pos = torch.where(delivered.unsqueeze(-1), layout.package_home, package_pos)
 
     # Replacement requests: unrequested packages first (random order), then the delivered ones.
-    tier = torch.where(~requested, 2.0, torch.where(delivered, 1.0, -math.inf))
-    order = (draw + tier).argsort(1, descending=True)  # [B, P]
-    rank = (delivering.cumsum(1) - 1).clamp(min=0)
-    replacement = order.gather(1, rank)  # [B, n]
+    # The k-th delivering robot of an env gets the package ranked k (ranks by pairwise comparison, ties
+    # to the lower index: cheaper than a sort for a few packages, and it fuses when compiled).
+    score = draw + torch.where(~requested, 2.0, torch.where(delivered, 1.0, -1.0))
+    ahead = (score.unsqueeze(1) > score.unsqueeze(2)) | ((score.unsqueeze(1) == score.unsqueeze(2)) & _lower(P, draw))
+    package_rank = ahead.sum(-1)  # [B, P]: how many packages rank before p
+    wanted = (delivering.cumsum(1) - 1).clamp(min=0)  # [B, n]
+    chosen = package_rank.unsqueeze(1) == wanted.unsqueeze(-1)  # [B, n, P], one True per row
+    replacement = (chosen * torch.arange(P, device=draw.device)).sum(-1)  # [B, n]
     queue = state.request_queue
     match = (queue.unsqueeze(1) == carrying.unsqueeze(-1)) & delivering.unsqueeze(-1)  # [B, n, R]
     replaced = match.any(1)

@@ -24,6 +24,8 @@ class Layout:
         zone_center: ``[Z, 2]`` delivery zone centres (discs of ``config.zone_radius``).
         spawn_points: ``[C, 2]`` candidate robot positions at reset: a lattice of free points
             at least one robot diameter apart, so any ``n_robots`` of them never overlap.
+        shelf_boxes: the shelves as Python floats ``(low_x, low_y, high_x, high_y)`` (constants that
+            compiled code folds in).
     """
 
     config: ContinuousWarehouseConfig
@@ -33,10 +35,12 @@ class Layout:
     package_home: torch.Tensor
     zone_center: torch.Tensor
     spawn_points: torch.Tensor
+    shelf_boxes: tuple[tuple[float, float, float, float], ...] = ()
 
     @property
     def n_shelves(self) -> int:
         return self.shelf_low.shape[0]
+
 
     def __repr__(self) -> str:
         width, height = self.size.tolist()
@@ -87,7 +91,8 @@ def make_layout(config: ContinuousWarehouseConfig, device: torch.device | str = 
 
     return Layout(config=config, size=put(torch.tensor([width, height])), shelf_low=put(shelf_low),
                   shelf_high=put(shelf_high), package_home=put(package_home), zone_center=put(zone_center),
-                  spawn_points=put(spawn_points))
+                  spawn_points=put(spawn_points),
+                  shelf_boxes=tuple(tuple(box) for box in torch.cat([shelf_low, shelf_high], 1).float().tolist()))
 
 
 def disc_rectangle_gap(points: torch.Tensor, low: torch.Tensor, high: torch.Tensor) -> torch.Tensor:

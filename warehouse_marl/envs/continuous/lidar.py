@@ -20,20 +20,30 @@ def ray_offsets(n_rays: int, device: torch.device | str = "cpu") -> torch.Tensor
     return torch.arange(n_rays, device=device, dtype=torch.float32) * (2 * math.pi / n_rays)
 
 
-def cast(layout: Layout, robot_pos: torch.Tensor, robot_heading: torch.Tensor, offsets: torch.Tensor,
-         radius: float, max_range: float) -> tuple[torch.Tensor, torch.Tensor]:
+def ray_fan(n_rays: int, device: torch.device | str = "cpu") -> torch.Tensor:
+    """``[2, K]`` cosines and sines of the ray angles relative to the heading (what :func:`cast` takes)."""
+    offsets = ray_offsets(n_rays, device).double()
+    return torch.stack([offsets.cos(), offsets.sin()]).float()
+
+
+def cast(layout: Layout, robot_pos: torch.Tensor, robot_heading: torch.Tensor, fan: torch.Tensor,
+         radius: float, max_range: float, hits: bool = True) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Cast every robot's rays.
 
     Args:
-        robot_pos: ``[B, n, 2]``; robot_heading: ``[B, n]``; offsets: ``[K]`` (:func:`ray_offsets`).
+        robot_pos: ``[B, n, 2]``; robot_heading: ``[B, n]``; fan: ``[2, K]`` (:func:`ray_fan`).
         radius: the robots' radius (other robots are discs of it; a robot does not see itself).
         max_range: rays end here.
+        hits: also say what each ray hit (else the second result is None).
 
     Returns:
-        ``(distance [B, n, K] in metres, at most max_range; hit [B, n, K] int64, HIT_* codes)``.
+        ``(distance [B, n, K] in metres, at most max_range; hit [B, n, K] int64 HIT_* codes or None)``.
     """
-    angle = robot_heading.unsqueeze(-1) + offsets  # [B, n, K]
-    dx, dy = angle.cos(), angle.sin()
+    # Ray directions by the angle-addition formulas: two trigonometric calls per robot, not per ray.
+    cos_h, sin_h = robot_heading.cos().unsqueeze(-1), robot_heading.sin().unsqueeze(-1)  # [B, n, 1]
+    cos_k, sin_k = fan[0], fan[1]  # [K], precomputed: compiled kernels would recompute them per element
+    dx = cos_h * cos_k - sin_h * sin_k  # [B, n, K]
+    dy = sin_h * cos_k + cos_h * sin_k
     # Keep every division finite: a ray exactly parallel to an axis gets a negligible component.
     tiny = 1e-9
     dx = torch.where(dx.abs() < tiny, torch.full_like(dx, tiny), dx)
@@ -43,37 +53,40 @@ def cast(layout: Layout, robot_pos: torch.Tensor, robot_heading: torch.Tensor, o
     width, height = layout.size[0], layout.size[1]
 
     # Walls: the robot is inside the floor, so the exit distance along each axis is positive.
-    wall_x = torch.where(dx > 0, (width - px) * inv_x, -px * inv_x)
-    wall_y = torch.where(dy > 0, (height - py) * inv_y, -py * inv_y)
+    wall_x = torch.where(dx > 0, width - px, -px) * inv_x
+    wall_y = torch.where(dy > 0, height - py, -py) * inv_y
     distance = torch.minimum(wall_x, wall_y)
-    hit = torch.full_like(distance, HIT_WALL, dtype=torch.int64)
+    hit = torch.full_like(distance, HIT_WALL, dtype=torch.int64) if hits else None
 
-    # Shelves: the slab method against each rectangle ([B, n, K, S]).
+    # Shelves: the slab method, one static rectangle at a time (a loop over the layout's constants, not
+    # over envs or robots): compiled, the whole loop fuses into one pass over the rays with a running
+    # minimum, 2-3x faster than reducing a [S, B, n, K] tensor.
     if layout.n_shelves:
-        ix, iy = inv_x.unsqueeze(-1), inv_y.unsqueeze(-1)
-        t1x = (layout.shelf_low[:, 0] - px.unsqueeze(-1)) * ix
-        t2x = (layout.shelf_high[:, 0] - px.unsqueeze(-1)) * ix
-        t1y = (layout.shelf_low[:, 1] - py.unsqueeze(-1)) * iy
-        t2y = (layout.shelf_high[:, 1] - py.unsqueeze(-1)) * iy
-        near = torch.maximum(torch.minimum(t1x, t2x), torch.minimum(t1y, t2y))
-        far = torch.minimum(torch.maximum(t1x, t2x), torch.maximum(t1y, t2y))
-        shelf = torch.where((near <= far) & (far > 0), near.clamp(min=0), torch.full_like(near, math.inf)).amin(-1)
-        hit = torch.where(shelf < distance, HIT_SHELF, hit)
+        shelf = torch.full_like(distance, math.inf)
+        for box_low_x, box_low_y, box_high_x, box_high_y in layout.shelf_boxes:
+            low_x, high_x = (box_low_x - px) * inv_x, (box_high_x - px) * inv_x
+            low_y, high_y = (box_low_y - py) * inv_y, (box_high_y - py) * inv_y
+            near = torch.maximum(torch.minimum(low_x, high_x), torch.minimum(low_y, high_y))
+            far = torch.minimum(torch.maximum(low_x, high_x), torch.maximum(low_y, high_y))
+            shelf = torch.minimum(shelf, torch.where((near <= far) & (far > 0), near.clamp(min=0), math.inf))
+        if hits:
+            hit = torch.where(shelf < distance, HIT_SHELF, hit)
         distance = torch.minimum(distance, shelf)
 
-    # Other robots: ray-disc intersection ([B, n, n, K]).
+    # Other robots: ray-disc intersection ([B, i, j, K]: robot j's disc on robot i's rays).
     n = robot_pos.shape[1]
     if n > 1:
-        relative = robot_pos.unsqueeze(1) - robot_pos.unsqueeze(2)  # [B, i, j, 2]: j seen from i
-        along = relative[..., 0:1] * dx.unsqueeze(2) + relative[..., 1:2] * dy.unsqueeze(2)  # [B, i, j, K]
-        squared = relative.square().sum(-1, keepdim=True)
-        chord_sq = radius * radius - (squared - along.square())
+        relative = (robot_pos.unsqueeze(1) - robot_pos.unsqueeze(2)).unsqueeze(-1)  # [B, i, j, 2, 1]
+        rx, ry = relative[..., 0, :], relative[..., 1, :]  # [B, i, j, 1]
+        along = rx * dx.unsqueeze(2) + ry * dy.unsqueeze(2)  # [B, i, j, K]
+        chord_sq = along.square() - (rx.square() + ry.square() - radius * radius)
         self_pair = torch.eye(n, dtype=torch.bool, device=robot_pos.device).view(1, n, n, 1)
         visible = (chord_sq >= 0) & (along > 0) & ~self_pair
-        robots = torch.where(visible, along - chord_sq.clamp(min=0).sqrt(), torch.full_like(along, math.inf))
-        robots = robots.amin(2)
-        hit = torch.where(robots < distance, HIT_ROBOT, hit)
+        robots = torch.where(visible, along - chord_sq.clamp(min=0).sqrt(), math.inf).amin(2)
+        if hits:
+            hit = torch.where(robots < distance, HIT_ROBOT, hit)
         distance = torch.minimum(distance, robots)
 
-    hit = torch.where(distance > max_range, HIT_NOTHING, hit)
+    if hits:
+        hit = torch.where(distance > max_range, HIT_NOTHING, hit)
     return distance.clamp(max=max_range), hit

@@ -57,6 +57,7 @@ class Observer:
     def __init__(self, config: ContinuousWarehouseConfig, layout: Layout, rules: dynamics.Rules):
         self.config, self.layout, self.rules = config, layout, rules
         self.offsets = lidar.ray_offsets(config.n_rays, layout.size.device)
+        self.fan = lidar.ray_fan(config.n_rays, layout.size.device)
         self.diagonal = math.hypot(config.width, config.height)
         self.lidar_size = config.n_rays * (2 if config.lidar_hit_types else 1)
         if config.observation_layout == "paper":
@@ -93,8 +94,8 @@ class Observer:
         if self.config.observation_layout == "paper":
             return self.paper(state)
         config, size = self.config, self.layout.size
-        distance, hit = lidar.cast(self.layout, state.robot_pos, state.robot_heading, self.offsets,
-                                   config.robot_radius, config.lidar_range)
+        distance, hit = lidar.cast(self.layout, state.robot_pos, state.robot_heading, self.fan,
+                                   config.robot_radius, config.lidar_range, hits=config.lidar_hit_types)
         parts = [distance / config.lidar_range]
         if config.lidar_hit_types:
             parts.append(hit.to(distance.dtype) / 3)
@@ -158,5 +159,5 @@ class Observer:
         reachable = ((distance <= self.config.pickup_range) & ~carried.unsqueeze(1)).any(-1)
         toggle = (state.robot_carrying >= 0) | reachable
         mask = torch.ones(*toggle.shape, N_ACTIONS, dtype=torch.bool, device=toggle.device)
-        mask[..., Action.PICKUP_DROP] = toggle
+        mask[..., int(Action.PICKUP_DROP)] = toggle
         return mask

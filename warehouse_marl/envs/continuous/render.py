@@ -56,8 +56,8 @@ def render_state(config: ContinuousWarehouseConfig, layout: Layout, observer: Ob
     packages = state.package_pos[0].cpu().numpy()
 
     if lidar_rays:
-        distance, _ = lidar.cast(layout, state.robot_pos, state.robot_heading, observer.offsets,
-                                 config.robot_radius, config.lidar_range)
+        distance, _ = lidar.cast(layout, state.robot_pos, state.robot_heading, observer.fan,
+                                 config.robot_radius, config.lidar_range, hits=False)
         angles = (state.robot_heading.unsqueeze(-1) + observer.offsets)[0].cpu().numpy()
         distance = distance[0].cpu().numpy()
         steps = np.linspace(0.0, 1.0, max(8, int(config.lidar_range * scale)))
