@@ -424,10 +424,24 @@ def test_cuda_matches_cpu():
 def test_training_cli_runs(tmp_path):
     run_dir = tmp_path / "run"
     result = subprocess.run([sys.executable, "-m", "warehouse_marl.train", "env=continuous_warehouse", "algo=ippo",
-                             "experiment=quick", "train.progress_bar=false", f"hydra.run.dir={run_dir}"],
+                             "train.total_frames=640", "train.log_interval=320", "train.eval_interval=640",
+                             "train.eval_episodes=2", "train.checkpoint_interval=640", "train.progress_bar=false",
+                             "algo.num_envs=4", "algo.frames_per_batch=320", "algo.minibatch_size=160",
+                             f"hydra.run.dir={run_dir}"],
                             cwd=tmp_path, capture_output=True, text=True, timeout=600,
                             env={**os.environ, "PYTHONWARNINGS": "ignore"})
     assert result.returncode == 0, result.stderr[-3000:]
     assert (Path(run_dir) / "eval_episode.gif").is_file() and (Path(run_dir) / "metrics.csv").is_file()
     header = (Path(run_dir) / "metrics.csv").read_text().splitlines()[0]
     assert "eval/deliveries" in header and "eval/collisions" in header
+
+
+@pytest.mark.slow
+def test_compiled_dynamics_match_eager():
+    eager = ContinuousWarehouseEnv(num_envs=64, seed=2, shaping=0.5, collision_penalty=0.1, action_mask=True)
+    compiled = ContinuousWarehouseEnv(num_envs=64, seed=2, shaping=0.5, collision_penalty=0.1, action_mask=True,
+                                      compile_dynamics=True)
+    a, b = _rollout(eager, 0, steps=30), _rollout(compiled, 0, steps=30)
+    for key in (("next", "agents", "observation"), ("next", "agents", "reward"), ("next", "state"),
+                ("next", "stats", "deliveries"), ("next", "stats", "collisions"), ("next", "agents", "action_mask")):
+        torch.testing.assert_close(a[key], b[key], atol=1e-4, rtol=1e-4, msg=str(key))
