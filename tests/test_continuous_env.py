@@ -86,7 +86,9 @@ def test_invariants_under_long_random_play():
         assert (gap.norm(dim=-1) >= radius - 1e-5).all(), "a robot entered a shelf"
         carrying = after["robot_carrying"][keep]
         packages = after["package_pos"][keep]
-        assert packages.shape[1] == env.config.n_packages  # conserved
+        # Conserved: every package is somewhere on the floor, carried by at most one robot (below).
+        assert packages.shape[1] == env.config.n_packages and torch.isfinite(packages).all()
+        assert ((packages >= 0) & (packages <= layout.size)).all(), "a package left the floor"
         carried = carrying >= 0
         held = packages.gather(1, carrying.clamp(min=0).unsqueeze(-1).expand(-1, -1, 2))
         assert torch.allclose(held[carried], pos[carried]), "a carried package left its robot"
