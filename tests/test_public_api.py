@@ -119,3 +119,14 @@ def test_notebook_walkthrough_objects_work_from_the_public_names():
     assert q.shape == (3, 2, 5) and hidden.shape == (3, 2, 8)
     mixer = MonotonicMixer(td["state"].shape[1:], n_agents=2)
     assert mixer(q.max(-1, keepdim=True).values, td["state"]).shape == (3, 1)
+
+
+def test_every_subpackage_ships_in_the_wheel():
+    """pyproject lists the packages explicitly (conf/ is mapped in): a new subpackage must be listed too."""
+    import tomllib
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {".".join(init.parent.relative_to(root).parts) for init in (root / "warehouse_marl").rglob("__init__.py")}
+    assert found <= listed, f"add {sorted(found - listed)} to [tool.setuptools] packages in pyproject.toml"
