@@ -9,12 +9,22 @@ defaults:
   # (conf/tuning/<env>_<algo>.yaml, e.g. the MPE validation's budgets); experiments override them.
   - optional tuning: ${env}_${algo}
   - experiment: default
+  # A grid entry of a study (conf/variant/: algorithm + model + experiment preset), set by a study's sweep.
+  - variant: null
   - _self_
+  # warehouse-marl-study NAME: a study's grid, budget and directories (conf/study/).
+  - study: null
 
 seed: 0
 device: cpu
+# false | true (continue checkpoints/last.pt) | a run dir or .pt path | auto (what studies use: skip a
+# finished run, resume an interrupted one, start a new one)
 resume: false
 run_dir: ${hydra:runtime.output_dir}
+# torch threads per run: the cores this process may use, shared among the jobs the Hydra launcher
+# runs at once (joblib n_jobs, submitit cpus_per_task, ray num_cpus); null: torch's default.
+threads: ${threads_per_job:}
+experiment: ${choice:experiment,default}
 
 hydra:
   run:

@@ -16,6 +16,7 @@ import sys
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from warehouse_marl.studies import prepare_run_dir, register_resolvers
 from warehouse_marl.training.config import register_schemas, to_settings
 
 CONFIG_MODULE = "warehouse_marl.conf"
@@ -38,15 +39,24 @@ def job_dir_name(job_number, overrides) -> str:
 
 if not OmegaConf.has_resolver("job_dir"):
     OmegaConf.register_new_resolver("job_dir", job_dir_name)
+register_resolvers()
 register_schemas()
 
 
 @hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config")
 def run(cfg: DictConfig) -> float:
+    from pathlib import Path
+
     from warehouse_marl.training import CheckpointError, Trainer
 
     try:
         settings = to_settings(cfg)
+        if settings.resume == "auto":
+            state, final = prepare_run_dir(Path(settings.run_dir), settings.train.total_frames)
+            if state == "finished":
+                print(f"{settings.run_dir}: finished earlier (greedy team return {final:.2f}); skipped")
+                return final
+            settings.resume = state == "resume"
         trainer = Trainer(settings)
     except (ValueError, CheckpointError) as error:
         raise SystemExit(f"warehouse-marl-train: {error}") from None

@@ -25,7 +25,8 @@ class AlgorithmParts:
     """Everything the training loop needs from one algorithm.
 
     Attributes:
-        loss: the TorchRL loss module; its parameters are optimised by the loop.
+        loss: the TorchRL loss module; its parameters are optimised by the loop. None for a policy
+            that does not learn (``algo=random``): the loop collects, logs and evaluates, and skips updates.
         collection_policy: the exploring policy the collector runs (writes ``("agents", "action")``).
         greedy_policy: the policy evaluated greedily (deterministic exploration type).
         off_policy: True to store transitions in a replay buffer and sample them; False to learn
@@ -44,7 +45,7 @@ class AlgorithmParts:
             a transform adapts its specs to its env's batch size.
     """
 
-    loss: LossModule
+    loss: LossModule | None
     collection_policy: TensorDictModuleBase
     greedy_policy: TensorDictModuleBase
     off_policy: bool

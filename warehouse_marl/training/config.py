@@ -161,6 +161,17 @@ class PPOSettings(AlgoSettings):
 
 
 @dataclass
+class RandomSettings(AlgoSettings):
+    """``algo=random``: uniform actions among the allowed ones; nothing is learned."""
+
+    name: str = "random"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _choice("algo", "name", self.name, {"random"})
+
+
+@dataclass
 class WandbSettings:
     mode: str = "offline"
     project: str = "warehouse-marl"
@@ -198,6 +209,42 @@ class TrainSettings:
             raise ValueError(f"train.keep_checkpoints must be >= 0, got {self.keep_checkpoints}")
 
 
+# ``study.protocol``: steps per RWARE episode. The paper ran EPyMARL's gymma default time limit of
+# 100 steps; the EPyMARL benchmark and RWARE itself use 500.
+PROTOCOL_EPISODE_STEPS = {"paper": 100, "standard": 500}
+
+
+def protocol_episode_steps(protocol: str) -> int:
+    """Episode length of ``study.protocol`` (``paper`` 100, ``standard`` 500); a ValueError names the choices."""
+    if protocol not in PROTOCOL_EPISODE_STEPS:
+        raise ValueError(f"study.protocol={protocol!r} is not valid; valid choices: {sorted(PROTOCOL_EPISODE_STEPS)}")
+    return PROTOCOL_EPISODE_STEPS[protocol]
+
+
+@dataclass
+class StudySettings:
+    """The study a run belongs to (``warehouse-marl-study NAME``), recorded in its ``config.yaml``.
+
+    ``frames`` (replaces ``train.total_frames``; None keeps each run's own) and ``seeds`` are the
+    study's budget; ``protocol`` (``paper`` | ``standard``) the RWARE episode length, None for studies
+    on other families; ``variant`` the grid entry this run is (``conf/variant/<variant>.yaml``:
+    algorithm, model and experiment preset).
+    """
+
+    name: str = "study"
+    frames: int | None = None
+    seeds: int = 3
+    protocol: str | None = None
+    variant: str | None = None
+
+    def __post_init__(self) -> None:
+        _positive("study", seeds=self.seeds)
+        if self.frames is not None:
+            _positive("study", frames=self.frames)
+        if self.protocol is not None:
+            protocol_episode_steps(self.protocol)
+
+
 @dataclass
 class TrainConfig:
     env: Any = None  # one of the env families' schemas, chosen by the `env` group
@@ -207,8 +254,15 @@ class TrainConfig:
     train: TrainSettings = field(default_factory=TrainSettings)
     seed: int = 0
     device: str = "cpu"
-    resume: Any = False  # true: continue this run directory's last checkpoint; or a run dir / .pt path
+    # true: continue this run directory's last checkpoint; a run dir / .pt path; "auto": skip a
+    # finished run, resume an interrupted one, else start (see warehouse_marl.studies.prepare_run_dir)
+    resume: Any = False
     run_dir: str = "."
+    # torch threads of this run; None: torch's default (every core). conf/config.yaml derives it
+    # from the Hydra launcher so that parallel jobs share the cores instead of oversubscribing them.
+    threads: int | None = None
+    experiment: str = "default"  # the experiment preset (conf/experiment/), recorded for reports
+    study: StudySettings | None = None  # set by warehouse-marl-study
 
     def __post_init__(self) -> None:
         if not isinstance(self.env, EnvSettings):
@@ -221,10 +275,15 @@ class TrainConfig:
             raise ValueError(f"model=gru is supported by qmix, vdn and iql; {self.algo.name} uses model=mlp")
         if not isinstance(self.resume, (bool, str)):
             raise ValueError(f"resume must be true/false or a path, got {self.resume!r}")
+        if self.study is not None and self.study.frames is not None:
+            self.train.total_frames = self.study.frames  # one budget for every run of the study
+        if self.threads is not None and self.threads <= 0:
+            raise ValueError(f"threads must be a positive number of torch threads (or null for torch's default), "
+                             f"got {self.threads}")
 
 
 ALGO_SCHEMAS = {"ppo_schema": PPOSettings, "value_decomposition_schema": ValueDecompositionSettings,
-                "sac_schema": SACSettings}
+                "sac_schema": SACSettings, "random_schema": RandomSettings}
 
 
 def register_schemas() -> None:
@@ -250,7 +309,7 @@ def to_settings(cfg: DictConfig) -> TrainConfig:
 def algo_schema_for(name: str) -> type[AlgoSettings]:
     """The schema of algorithm ``name`` (to rebuild a config saved in a checkpoint)."""
     for schema, names in ((PPOSettings, ("ippo", "mappo")), (ValueDecompositionSettings, ("qmix", "vdn", "iql")),
-                          (SACSettings, ("masac",))):
+                          (SACSettings, ("masac",)), (RandomSettings, ("random",))):
         if name in names:
             return schema
     raise ValueError(f"Unknown algorithm {name!r}")

@@ -26,21 +26,30 @@ class Learner:
     shuffled minibatches of ``minibatch_size`` transitions; the batch is then dropped.
     """
 
-    def __init__(self, parts: AlgorithmParts, algo: Any, compact: Compactor, device: torch.device):
+    def __init__(self, parts: AlgorithmParts, algo: Any, compact: Compactor, device: torch.device,
+                 total_frames: int | None = None):
         if algo.optimizer not in OPTIMIZERS:
             raise ValueError(f"Unknown optimizer {algo.optimizer!r}; valid choices: {sorted(OPTIMIZERS)}")
         self.parts, self.algo, self.device = parts, algo, device
         self.compact = compact
-        self.optimizer = OPTIMIZERS[algo.optimizer](parts.loss.parameters(), lr=algo.lr)
+        # A policy without a loss (algo=random) has nothing to optimise.
+        self.optimizer = None if parts.loss is None else OPTIMIZERS[algo.optimizer](parts.loss.parameters(), lr=algo.lr)
         self.updates = 0
         self.buffer = None
+        # A buffer larger than the run's frames never evicts anything: allocating only what the run
+        # can fill learns exactly the same (storage is preallocated on the first write).
+        capacity = algo.buffer_size if parts.off_policy else 0
+        if total_frames is not None and capacity > total_frames:
+            capacity = total_frames + algo.frames_per_batch
         if parts.sequence_replay is not None:
-            self.buffer = SequenceReplay(max(algo.buffer_size // algo.num_envs, parts.sequence_replay[0]),
+            self.buffer = SequenceReplay(max(capacity // algo.num_envs, parts.sequence_replay[0]),
                                          algo.num_envs, compact)
         elif parts.off_policy:
-            self.buffer = make_replay_buffer(algo.buffer_size, algo.batch_size)
+            self.buffer = make_replay_buffer(capacity, algo.batch_size)
 
     def learn(self, batch: TensorDictBase) -> dict[str, float]:
+        if self.parts.loss is None:
+            return {}
         batch = self.parts.prepare(batch)
         if self.parts.off_policy:
             return self._learn_off_policy(batch)
@@ -110,8 +119,9 @@ class Learner:
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
-        state = {"loss": self.parts.loss.state_dict(), "optimizer": self.optimizer.state_dict(),
-                 "updates": self.updates}
+        state: dict[str, Any] = {"updates": self.updates}
+        if self.parts.loss is not None:
+            state.update(loss=self.parts.loss.state_dict(), optimizer=self.optimizer.state_dict())
         if self.parts.exploration is not None:
             state["exploration"] = self.parts.exploration.state_dict()
         if hasattr(self.parts.target_updater, "counter"):
@@ -119,8 +129,9 @@ class Learner:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.parts.loss.load_state_dict(state["loss"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        if self.parts.loss is not None:
+            self.parts.loss.load_state_dict(state["loss"])
+            self.optimizer.load_state_dict(state["optimizer"])
         self.updates = state["updates"]
         if self.parts.exploration is not None and "exploration" in state:
             # (the Trainer then sets ε from the resumed frame count: ε depends on nothing else)

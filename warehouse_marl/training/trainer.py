@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, EnvBase, TransformedEnv
 
@@ -44,6 +44,19 @@ def config_dict(config: TrainConfig) -> dict[str, Any]:
     return OmegaConf.to_container(OmegaConf.structured(config), resolve=True)
 
 
+def portable_config(config: TrainConfig) -> DictConfig:
+    """The config as ``config.yaml`` records it: ``run_dir`` relative to the working directory when the
+    run lies inside it, else ``.`` (the directory holding the file), so that a run directory copied
+    elsewhere (``results/``) names no path of the machine that ran it."""
+    saved = OmegaConf.structured(config)
+    run_dir = Path(config.run_dir).resolve()
+    try:
+        saved.run_dir = str(run_dir.relative_to(Path.cwd().resolve())) or "."
+    except ValueError:
+        saved.run_dir = "."
+    return saved
+
+
 def check_run_directory(run_dir: Path, resume: bool | str) -> None:
     """Refuse to start a new run in a directory that already holds one (unless resuming)."""
     found = [name for name in RUN_FILES if (run_dir / name).exists()]
@@ -65,6 +78,8 @@ class Trainer:
         self.config = config
         self.run_dir = Path(config.run_dir)
         check_run_directory(self.run_dir, config.resume)
+        if config.threads is not None:
+            torch.set_num_threads(config.threads)
         torch.manual_seed(config.seed)
         self.family = make_family(config.env)
         base_env = make_env(config, self.family, config.algo.num_envs, seed=config.seed)
@@ -77,7 +92,7 @@ class Trainer:
         self.eval_env = make_env(config, self.family, config.train.eval_episodes, seed=config.seed + 10_000,
                                  transforms=self.parts.env_transforms)
         compact = Compactor(self.env_info, base_env.observation_spec, self.family.integer_observations())
-        self.learner = Learner(self.parts, config.algo, compact, self.env.device)
+        self.learner = Learner(self.parts, config.algo, compact, self.env.device, total_frames=config.train.total_frames)
         self.tracker = EpisodeTracker(config.algo.num_envs, self.env_info, self.stats)
         self.frames = self.batches = 0
         self.wall_time = 0.0
@@ -89,7 +104,7 @@ class Trainer:
         if config.resume:
             self._resume(config.resume)
         self._set_exploration()  # ε of the frame count: eps_start, or a resumed run's own ε
-        OmegaConf.save(OmegaConf.structured(config), self.run_dir / "config.yaml")
+        OmegaConf.save(portable_config(config), self.run_dir / "config.yaml")
 
     # ------------------------------------------------------------------ checkpoints
     def _checkpoint_path(self) -> Path:
