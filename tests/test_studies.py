@@ -285,3 +285,17 @@ def test_committed_results_name_no_path_of_the_machine_that_made_them():
     assert not offending, "absolute paths in results/:\n" + "\n".join(offending[:20])
     assert not list(RESULTS.rglob("*.pt")), "checkpoints in results/"
     assert not [p for p in RESULTS.rglob("*.gif") if p.stat().st_size > 300_000], "GIFs over 300 kB in results/"
+
+
+def test_report_reads_the_experiment_recorded_in_config_yaml(tmp_path):
+    from warehouse_marl.reporting.runs import load_run
+
+    for experiment, variant in (("paper_default", "qmix+gru [paper_default]"), ("default", "qmix+gru")):
+        run_dir = tmp_path / experiment
+        run_dir.mkdir()
+        (run_dir / "config.yaml").write_text(
+            "env: {name: tiny_2ag, family: rware, task: tiny-2ag, overrides: {max_steps: 100}}\n"
+            f"algo: {{name: qmix}}\nmodel: {{name: gru}}\nseed: 1\nexperiment: {experiment}\nrun_dir: .\n")
+        (run_dir / "metrics.csv").write_text("frames,eval/team_return\n640,0.5\n")
+        run = load_run(run_dir)
+        assert run.variant == variant and run.episode_length == 100 and run.final_return == 0.5

@@ -287,7 +287,11 @@ ALGO_SCHEMAS = {"ppo_schema": PPOSettings, "value_decomposition_schema": ValueDe
 
 
 def register_schemas() -> None:
-    """Register the schemas with Hydra's ConfigStore (the yaml files extend them)."""
+    """Register the schemas with Hydra's ConfigStore (the yaml files extend them), and the resolvers
+    the yaml files use (``threads_per_job``, ``choice``, ...: :mod:`warehouse_marl.studies`)."""
+    from warehouse_marl.studies import register_resolvers
+
+    register_resolvers()
     store = ConfigStore.instance()
     store.store(name="train_schema", node=TrainConfig)
     for name, schema in ALGO_SCHEMAS.items():
