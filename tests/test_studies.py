@@ -199,6 +199,10 @@ def test_study_through_joblib_runs_in_parallel_and_a_rerun_skips_finished_runs(t
     again = run_cli("warehouse_marl.studies", "paper", *TINY_STUDY, "hydra/launcher=joblib_pool", cwd=tmp_path)
     assert again.stdout.count("finished earlier") == 2
     assert {name: (run_dir / "metrics.csv").read_bytes() for name, run_dir in runs.items()} == before
+    exported = export_study(sweep, tmp_path / "results")
+    assert sorted(str(p.relative_to(tmp_path / "results")) for p in exported if p.name == "metrics.csv") == [
+        "iql/tiny_2ag/seed_0/metrics.csv", "random/tiny_2ag/seed_0/metrics.csv"]
+    assert not list((tmp_path / "results").rglob("*.pt")) and not list((tmp_path / "results").rglob("hydra.yaml"))
 
 
 @pytest.mark.slow
@@ -265,13 +269,14 @@ def test_export_copies_only_small_machine_independent_files(tmp_path):
     (run_dir / ".hydra" / "hydra.yaml").write_text(f"cwd: {tmp_path}\n")
     (run_dir / ".hydra" / "overrides.yaml").write_text("- variant=random\n")
     (run_dir / "eval_episode.gif").write_bytes(b"G" * 400_000)
-    copied = export_study(tmp_path / "sweep", tmp_path / "out")
+    assert export_study(tmp_path / "sweep", tmp_path / "unfinished") == [], "a run without checkpoint is not finished"
+    copied = export_study(tmp_path / "sweep", tmp_path / "out", finished_only=False)
     names = sorted(str(path.relative_to(tmp_path / "out")) for path in copied)
     assert names == ["random/tiny_2ag/seed_0/.hydra/overrides.yaml", "random/tiny_2ag/seed_0/config.yaml",
                      "random/tiny_2ag/seed_0/metrics.csv"]
     (run_dir / "config.yaml").write_text(f"seed: 0\nrun_dir: {run_dir}\n")
     with pytest.raises(ValueError, match="names an absolute path"):
-        export_study(tmp_path / "sweep", tmp_path / "other")
+        export_study(tmp_path / "sweep", tmp_path / "other", finished_only=False)
 
 
 def test_committed_results_name_no_path_of_the_machine_that_made_them():

@@ -12,7 +12,8 @@ A study config sets the grid (``hydra.sweeper.params``: ``variant`` x ``env`` x 
 the runs go: ``studies/<name>/<protocol>_protocol_<frames>/<variant>/<env>/seed_<n>``, a path that
 depends only on what the run is, so a rerun of the same command finds its runs: a finished run is
 skipped, an interrupted one resumes from ``checkpoints/last.pt`` (``resume=auto``), and nothing is
-overwritten. ``export`` copies the small, machine-independent files of a study into ``results/``.
+overwritten. ``export`` copies the small, machine-independent files of a study's finished runs
+(``--all``: every run) into ``results/``.
 
 This module also registers the OmegaConf resolvers the configs use (``threads_per_job``,
 ``choice``, ``protocol_episode_steps``, ``fraction``, ``budget_name``).
@@ -127,29 +128,48 @@ def final_evaluation(run_dir: Path) -> float | None:
     return float(values[-1]) if values else None
 
 
+def finished_return(run_dir: Path, total_frames: int) -> float | None:
+    """The final greedy team return of a run that finished ``total_frames``, else None.
+
+    Finished: ``checkpoints/last.pt`` holds ``total_frames`` or more and ``metrics.csv`` has an
+    evaluation row at that frame count (the final evaluation comes before the last save).
+    """
+    from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
+
+    last = run_dir / "checkpoints" / "last.pt"
+    if not last.is_file():
+        return None
+    try:
+        frames = int(load_checkpoint(last)["frames"])
+    except (CheckpointError, KeyError):
+        return None
+    final = final_evaluation(run_dir)
+    if frames >= total_frames and final is not None and _evaluated_at(run_dir, frames):
+        return final
+    return None
+
+
 def prepare_run_dir(run_dir: Path, total_frames: int) -> tuple[str, float | None]:
     """What ``resume=auto`` does in ``run_dir``: ``("finished", final return)``, ``("resume", None)``
     or ``("start", None)``.
 
-    Finished: ``checkpoints/last.pt`` has ``total_frames`` or more and ``metrics.csv`` its final
-    evaluation. Resume: a checkpoint exists. Start: no checkpoint; a run started there earlier that
-    died before its first checkpoint is moved, whole, to ``<sweep>/.incomplete/<name>-<time>``
-    (hidden: reports skip it), never deleted.
+    Finished: see :func:`finished_return`. Resume: a readable checkpoint exists. Start: no
+    checkpoint; a run started there earlier that died before its first checkpoint is moved, whole,
+    to ``<parent>/.incomplete/<name>-<time>`` (hidden: reports skip it), never deleted.
     """
     from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
     from warehouse_marl.training.trainer import RUN_FILES
 
+    final = finished_return(run_dir, total_frames)
+    if final is not None:
+        return "finished", final
     last = run_dir / "checkpoints" / "last.pt"
     if last.is_file():
         try:
-            frames = int(load_checkpoint(last)["frames"])
-        except (CheckpointError, KeyError):
-            frames = -1
-        if frames >= 0:
-            final = final_evaluation(run_dir)
-            if frames >= total_frames and final is not None and _evaluated_at(run_dir, frames):
-                return "finished", final
+            load_checkpoint(last)
             return "resume", None
+        except CheckpointError:
+            pass  # unreadable: keep it with the rest of the directory, below
     if any((run_dir / name).exists() for name in RUN_FILES):
         aside = run_dir.parent / ".incomplete" / f"{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}"
         aside.parent.mkdir(parents=True, exist_ok=True)
@@ -168,18 +188,23 @@ def _evaluated_at(run_dir: Path, frames: int) -> bool:
 ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:work|home|tmp|root|Users|scratch|mnt|opt|var)/")
 
 
-def export_study(source: Path, out: Path) -> list[Path]:
+def export_study(source: Path, out: Path, finished_only: bool = True) -> list[Path]:
     """Copy every run directory under ``source`` into ``out`` (same relative layout) with only the
     files a report needs: ``config.yaml``, ``metrics.csv``, ``learning_curve.png``,
     ``.hydra/overrides.yaml``, and ``eval_episode.gif`` when under 300 kB. No checkpoints, no logs,
-    no Hydra runtime files (they name this machine's paths). Refuses to replace a file already in
-    ``out`` with different content, and any copied text file naming an absolute path.
+    no Hydra runtime files (they name this machine's paths). With ``finished_only``, runs still in
+    progress or interrupted (see :func:`finished_return`) are left out. Refuses to replace a file
+    already in ``out`` with different content, and any copied text file naming an absolute path.
     """
     from warehouse_marl.reporting.runs import find_run_dirs
 
     source, out = Path(source), Path(out)
     copied = []
     for run_dir in find_run_dirs([source]):
+        if finished_only:
+            total = OmegaConf.select(OmegaConf.load(run_dir / "config.yaml"), "train.total_frames", default=None)
+            if total is None or finished_return(run_dir, int(total)) is None:
+                continue
         target = out / run_dir.relative_to(source.resolve())
         names = list(EXPORTED_FILES)
         gif = run_dir / "eval_episode.gif"
@@ -216,7 +241,7 @@ def study_names() -> list[str]:
     return sorted(name[:-5] for name in names if name.endswith(".yaml"))
 
 
-USAGE = ("usage: warehouse-marl-study NAME [OVERRIDE ...] | export SWEEP_DIR OUT | list\n"
+USAGE = ("usage: warehouse-marl-study NAME [OVERRIDE ...] | export SWEEP_DIR OUT [--all] | list\n"
          "  NAME: a study of conf/study/ ({names}); OVERRIDES as for warehouse-marl-train, e.g.\n"
          "  study.frames=200000 study.seeds=2 study.protocol=paper|standard hydra/launcher=joblib")
 
@@ -233,12 +258,14 @@ def main(arguments: Sequence[str] | None = None) -> None:
         print("\n".join(names))
         return
     if command == "export":
+        every = "--all" in rest
+        rest = [a for a in rest if a != "--all"]
         if len(rest) != 2:
             raise SystemExit(f"warehouse-marl-study: export needs SWEEP_DIR and OUT\n{usage}")
         from warehouse_marl.reporting.runs import ReportError
 
         try:
-            copied = export_study(Path(rest[0]), Path(rest[1]))
+            copied = export_study(Path(rest[0]), Path(rest[1]), finished_only=not every)
         except (ValueError, ReportError) as error:
             raise SystemExit(f"warehouse-marl-study: {error}") from None
         print(f"warehouse-marl-study: copied {len(copied)} files into {rest[1]}")
