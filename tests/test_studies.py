@@ -304,3 +304,14 @@ def test_report_reads_the_experiment_recorded_in_config_yaml(tmp_path):
         (run_dir / "metrics.csv").write_text("frames,eval/team_return\n640,0.5\n")
         run = load_run(run_dir)
         assert run.variant == variant and run.episode_length == 100 and run.final_return == 0.5
+
+
+def test_a_random_run_evaluates_from_its_checkpoint(tmp_path, monkeypatch):
+    from warehouse_marl.evaluate import evaluate_checkpoint
+
+    monkeypatch.chdir(tmp_path)
+    Trainer(to_settings(compose_config("algo=random", "env=easy_corridor", "experiment=quick", "train.gif=false",
+                                       "train.progress_bar=false", "train.total_frames=640",
+                                       f"run_dir={tmp_path / 'run'}"))).run()
+    results = evaluate_checkpoint(tmp_path / "run", episodes=4, gif="none")
+    assert results["eval/team_return"] >= 0 and "eval/agent_return" in results

@@ -65,7 +65,8 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
     parts = build_algorithm(config.algo.name, info, config.algo, config.model)
     env = make_env(config, family, episodes, seed=seed, transforms=parts.env_transforms)
     try:
-        parts.loss.load_state_dict(payload["learner"]["loss"])
+        if parts.loss is not None:  # algo=random has no weights
+            parts.loss.load_state_dict(payload["learner"]["loss"])
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"the weights in {checkpoint} do not fit the {config.algo.name} networks: "
                               f"{str(error).splitlines()[0]}") from None
