@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from warehouse_marl.reporting.paper import PaperFigure, paper_figure, paper_figures_for
-from warehouse_marl.reporting.runs import ReportError, Run, SkippedRun, protocol_label
+from warehouse_marl.reporting.runs import ReportError, Run, SkippedRun, protocol_label, shown_path
 
 CONFIDENCE = 0.95
 HIGHLIGHT = ("qmix", "ippo")  # the pair the report calls out: P(QMIX > IPPO)
@@ -274,7 +274,7 @@ def report_json(sections: list[Section], skipped: list[SkippedRun], settings: di
                           cut_short_seeds=[run.seed for run in v.runs if run.cut_short], runs=[{
                 "seed": run.seed, "final_return": run.final_return, "final_agent_return": run.final_agent_return,
                 "final_frames": run.final_frames, "last_frames": run.last_frames, "total_frames": run.total_frames,
-                "cut_short": run.cut_short, "wall_time_s": run.wall_time, "path": str(run.path)} for run in v.runs])
+                "cut_short": run.cut_short, "wall_time_s": run.wall_time, "path": shown_path(run.path)} for run in v.runs])
             variants.append(record)
         out.append({"env": section.env_name, "family": section.env_family, "task": section.env_task,
                     "episode_length": section.episode_length, "protocol": section.protocol, "variants": variants,
@@ -282,7 +282,7 @@ def report_json(sections: list[Section], skipped: list[SkippedRun], settings: di
                     "curves": [vars(curve) for curve in section.curves],
                     "paper": [vars(figure) for figure in section.paper_references]})
     return {"settings": settings, "sections": out,
-            "skipped": [{"path": str(s.path), "reason": s.reason} for s in skipped]}
+            "skipped": [{"path": shown_path(s.path), "reason": s.reason} for s in skipped]}
 
 
 def write_tables(sections: list[Section], skipped: list[SkippedRun], out: Path, settings: dict) -> list[Path]:

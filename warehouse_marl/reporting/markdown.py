@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections import Counter
 
 from warehouse_marl.reporting.aggregate import Section, VariantSummary
-from warehouse_marl.reporting.runs import SkippedRun
+from warehouse_marl.reporting.runs import SkippedRun, shown_path
 
 
 def render_report(sections: list[Section], skipped: list[SkippedRun], settings: dict, images: dict[str, str]) -> str:
@@ -32,7 +32,7 @@ def render_report(sections: list[Section], skipped: list[SkippedRun], settings: 
         lines += ["", *_section(section, images.get(section.slug))]
     if skipped:
         lines += ["", "## Skipped runs", ""]
-        lines += [f"- `{s.path}`: {s.reason}" for s in skipped]
+        lines += [f"- `{shown_path(s.path)}`: {s.reason}" for s in skipped]
     return "\n".join(lines) + "\n"
 
 
@@ -56,7 +56,7 @@ def _section(section: Section, image: str | None) -> list[str]:
     short = [(v, run) for v in section.variants for run in v.runs if run.cut_short]
     if short:
         lines += ["", "Cut short (†):", ""]
-        lines += [f"- {v.variant} seed {run.seed}: {run.last_frames:,} of {run.total_frames:,} frames (`{run.path}`)"
+        lines += [f"- {v.variant} seed {run.seed}: {run.last_frames:,} of {run.total_frames:,} frames (`{shown_path(run.path)}`)"
                   for v, run in short]
     if section.paper_references:
         figures = ", ".join(f"{f.algo} {f.describe()}" for f in section.paper_references)

@@ -79,6 +79,12 @@ class SkippedRun:
     reason: str
 
 
+def shown_path(path: Path) -> str:
+    """``path`` as a report writes it: relative to the working directory (``os.path.relpath``), so
+    that a report committed with its runs names no absolute path of the machine that made it."""
+    return os.path.relpath(path, Path.cwd())
+
+
 def protocol_label(episode_length: int | None) -> str:
     """``"100-step episodes"``, or ``"episode length unknown"`` for None."""
     return f"{episode_length}-step episodes" if episode_length else "episode length unknown"
