@@ -1,0 +1,6 @@
+- variant=mappo
+- env=medium_6ag
+- seed=0
+- study=paper
+- study.frames=200000
+- study.seeds=2
