@@ -123,8 +123,9 @@ def test_notebook_walkthrough_objects_work_from_the_public_names():
 
 def test_every_subpackage_ships_in_the_wheel():
     """pyproject lists the packages explicitly (conf/ is mapped in): a new subpackage must be listed too."""
-    import tomllib
     from pathlib import Path
+
+    import tomllib
 
     root = Path(__file__).resolve().parents[1]
     listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])

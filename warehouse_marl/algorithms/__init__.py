@@ -24,7 +24,7 @@ writes ``("next", "rnn_hidden")``) with :func:`recurrent_env_transforms` (``Init
 hidden-state primer), and :class:`FrameEGreedy` (ε-greedy with ε a function of the frame count).
 """
 
-from warehouse_marl.algorithms import ppo, sac, value_decomposition  # noqa: F401  (registration)
+from warehouse_marl.algorithms import ppo, random, sac, value_decomposition  # noqa: F401  (registration)
 from warehouse_marl.algorithms.base import ALGORITHMS, NEEDS_STATE, AlgorithmParts, EnvInfo, build_algorithm, register
 from warehouse_marl.algorithms.ppo import build_ippo, build_mappo, make_categorical_actor
 from warehouse_marl.algorithms.recurrent import (

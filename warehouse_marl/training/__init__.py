@@ -10,7 +10,8 @@ TrainConfig`` needs neither Hydra nor OmegaConf):
   into ``config.run_dir``. Needs OmegaConf (to write ``config.yaml``) and matplotlib (the curve).
 - Settings (``training.settings``, plain dataclasses with value checks): :class:`TrainConfig`,
   :class:`ModelSettings`, :class:`PPOSettings`, :class:`ValueDecompositionSettings`,
-  :class:`SACSettings`, :class:`TrainSettings`, :class:`LoggerSettings`, :class:`WandbSettings`.
+  :class:`SACSettings`, :class:`RandomSettings`, :class:`TrainSettings`, :class:`StudySettings`,
+  :class:`LoggerSettings`, :class:`WandbSettings`.
 - Hydra glue (``training.config``, needs hydra-core): :func:`register_schemas` registers the
   settings as the ``conf/`` app's schemas, :func:`to_settings` turns a composed config into a
   :class:`TrainConfig`.
@@ -28,6 +29,7 @@ _HOMES = {
     "Trainer": "trainer", "make_env": "trainer",
     "AlgoSettings": "settings", "LoggerSettings": "settings", "ModelSettings": "settings",
     "OffPolicySettings": "settings", "PPOSettings": "settings", "SACSettings": "settings",
+    "RandomSettings": "settings", "StudySettings": "settings",
     "TrainConfig": "settings", "TrainSettings": "settings", "ValueDecompositionSettings": "settings",
     "WandbSettings": "settings", "algo_schema_for": "settings",
 }

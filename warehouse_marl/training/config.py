@@ -18,20 +18,27 @@ from warehouse_marl.training.settings import (  # noqa: F401  (re-exported: the 
     ModelSettings,
     OffPolicySettings,
     PPOSettings,
+    RandomSettings,
     SACSettings,
+    StudySettings,
     TrainConfig,
     TrainSettings,
     ValueDecompositionSettings,
     WandbSettings,
     algo_schema_for,
+    protocol_episode_steps,
 )
 
 ALGO_SCHEMAS = {"ppo_schema": PPOSettings, "value_decomposition_schema": ValueDecompositionSettings,
-                "sac_schema": SACSettings}
+                "sac_schema": SACSettings, "random_schema": RandomSettings}
 
 
 def register_schemas() -> None:
-    """Register the schemas with Hydra's ConfigStore (the yaml files extend them)."""
+    """Register the schemas with Hydra's ConfigStore (the yaml files extend them), and the resolvers
+    the yaml files use (``threads_per_job``, ``choice``, ...: :mod:`warehouse_marl.studies`)."""
+    from warehouse_marl.studies import register_resolvers
+
+    register_resolvers()
     store = ConfigStore.instance()
     store.store(name="train_schema", node=TrainConfig)
     for name, schema in ALGO_SCHEMAS.items():
