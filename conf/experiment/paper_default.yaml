@@ -6,6 +6,11 @@
 # (about 4 GB for tiny-2ag with the state grid). GRU agents (model=gru) replay the same 16,000
 # steps as 160 windows of 100 steps (wider GRU batches than 32 windows of 500, same work).
 # For algo=qmix|vdn|iql.
+# The mixer's state is what EPyMARL's gymma wrapper (which the paper ran) hands it: the agents'
+# observations concatenated (142 values on tiny-2ag), not the 6 x H x W grid (660), which also
+# makes each update 1.6x faster with GRU agents (benchmarks/README.md).
+env:
+  state: concat
 algo:
   lr: 5e-4
   num_envs: 50

@@ -7,6 +7,11 @@
 # transitions (MLP) or 320 windows of 100 steps (model=gru), 64 episodes' worth. Set
 # algo.batch_size=128000 / algo.sequences_per_update=1280 for the paper's exact batch.
 # For algo=qmix|vdn|iql.
+# The mixer's state is what EPyMARL's gymma wrapper (which the paper ran) hands it: the agents'
+# observations concatenated (142 values on tiny-2ag), not the 6 x H x W grid (660), which also
+# makes each update 1.6x faster with GRU agents (benchmarks/README.md).
+env:
+  state: concat
 algo:
   lr: 5e-4
   num_envs: 50
