@@ -9,8 +9,9 @@ these classes as the app's structured-config schemas).
 
 Example (no Hydra)::
 
-    from warehouse_marl.envs.rware.family import RwareSettings
-    config = TrainConfig(env=RwareSettings(task="tiny-2ag"), algo=PPOSettings(num_envs=16, frames_per_batch=320),
+    from warehouse_marl.envs import FAMILIES
+    env = FAMILIES["rware"].settings_class(task="tiny-2ag")  # each env family's own settings class
+    config = TrainConfig(env=env, algo=PPOSettings(num_envs=16, frames_per_batch=320),
                          train=TrainSettings(total_frames=3200), run_dir="runs/ippo")
 """
 
