@@ -213,8 +213,10 @@ def test_lidar_distance_to_a_wall_matches_the_analytic_value():
 def test_pickup_drop_cycles_earn_nothing():
     """Pick up and drop the same package over and over, and walk a closed loop: exactly zero return
     without shaping, and zero up to round-off with it (Phi(s') - Phi(s) telescopes)."""
-    for shaping, collision_penalty in ((0.0, 0.0), (0.5, 0.0), (2.0, 0.0)):
-        env = ContinuousWarehouseEnv(num_envs=1, seed=0, shaping=shaping, collision_penalty=collision_penalty)
+    for shaping, collision_penalty, shaping_potential in ((0.0, 0.0, "target"), (0.5, 0.0, "target"),
+                                                          (2.0, 0.0, "target"), (2.0, 0.0, "path")):
+        env = ContinuousWarehouseEnv(num_envs=1, seed=0, shaping=shaping, collision_penalty=collision_penalty,
+                                     shaping_potential=shaping_potential)
         env.reset()
         # Package 0 (requested) lies on the floor under robot 0, below its shelf.
         home = env.layout.package_home
@@ -258,6 +260,36 @@ def test_shaping_pays_the_potential_difference():
     assert abs(reward - (before - distance_to_nearest_requested())) < 1e-5
 
 
+def test_path_potential_pays_the_rest_of_the_route():
+    """``shaping_potential='path'``: Phi = -(distance to the package + package to its nearest zone), so
+    a pick-up costs nothing (the package moves onto the robot: the triangle inequality) and carrying
+    it toward the zone pays the distance covered; the delivery pays +1 minus the next route."""
+    env = ContinuousWarehouseEnv(num_envs=1, seed=0, shaping=1.0, shaping_potential="path")
+    env.reset()
+    home = env.layout.package_home
+    zones = env.layout.zone_center
+    start = [float(home[0, 0]), float(home[0, 1]) - env.config.shelf_depth / 2 - 0.5]
+    env.set_state(single(env, robot_pos=[start, [0.5, 0.5], [9.5, 0.5]], robot_heading=[-math.pi / 2, 0, 0],
+                         robot_carrying=[-1, -1, -1], package_pos=home.tolist(), request_queue=[0, 1, 2, 3],
+                         step_count=0))
+
+    def route() -> float:
+        state = env.get_state()
+        pos = state["robot_pos"][0, 0]
+        if int(state["robot_carrying"][0, 0]) >= 0:
+            return float((zones - pos).norm(dim=-1).min())
+        packages = state["package_pos"][0, :4]
+        return float(((packages - pos).norm(dim=-1) + torch.cdist(packages, zones).min(-1).values).min())
+
+    before = route()
+    pickup = float(act(env, P, N, N)["agents", "reward"][0, 0])
+    assert int(env.get_state()["robot_carrying"][0, 0]) == 0
+    assert abs(pickup - (before - route())) < 1e-5 and pickup >= 0, pickup
+    before = route()
+    forward = float(act(env, F, N, N)["agents", "reward"][0, 0])  # heading -pi/2: toward the zones
+    assert abs(forward - (before - route())) < 1e-5 and forward > 0.1, forward
+
+
 # ---------------------------------------------------------------------------- errors, seeds, render
 def test_bad_input_names_the_problem_and_the_choices():
     with pytest.raises(ValueError, match="Unknown continuous warehouse task 'defualt'. Did you mean 'default'"):
@@ -267,6 +299,8 @@ def test_bad_input_names_the_problem_and_the_choices():
         ContinuousWarehouseEnv(n_agents=3)
     with pytest.raises(ValueError, match=r"reward_type='global' is not valid; valid choices: \['individual', 'team'\]"):
         make_config(reward_type="global")
+    with pytest.raises(ValueError, match="shaping_potential='nearest'.*\\['target', 'path'\\]"):
+        make_config(shaping_potential="nearest")
     with pytest.raises(ValueError, match="observation_layout='unity'.*\\['lidar', 'paper'\\]"):
         make_config(observation_layout="unity")
     with pytest.raises(ValueError, match="n_robots must be an integer >= 1"):

@@ -15,6 +15,7 @@ from typing import Any
 
 REWARD_TYPES = ("individual", "team")
 OBSERVATION_LAYOUTS = ("lidar", "paper")
+SHAPING_POTENTIALS = ("target", "path")
 
 
 @dataclass(frozen=True)
@@ -42,7 +43,13 @@ class ContinuousWarehouseConfig:
             or ``paper`` (the 36 values the paper's agents actually read).
         reward_type: ``individual`` (+1 to the delivering robot) or ``team`` (+1 to every robot).
         shaping: weight of the potential-based shaping ``Phi(s') - Phi(s)`` with
-            ``Phi = -shaping * (distance to the robot's target in metres)``; 0 turns it off.
+            ``Phi = -shaping * (distance in metres)``; 0 turns it off.
+        shaping_potential: what that distance is: ``target`` (straight to the robot's current target,
+            :func:`~warehouse_marl.envs.continuous.dynamics.targets`) or ``path`` (the rest of the
+            delivery: to the target package and on from it to its nearest zone, or to the nearest zone
+            while carrying a requested package). With ``target`` a pick-up costs the jump from the
+            package's distance to the zone's; with ``path`` a pick-up costs nothing (the triangle
+            inequality) and the whole next route is charged at the delivery, which the +1 pays for.
         collision_penalty: subtracted from a robot's reward when its move is blocked.
     """
 
@@ -72,6 +79,7 @@ class ContinuousWarehouseConfig:
     observation_layout: str = "lidar"
     reward_type: str = "individual"
     shaping: float = 0.0
+    shaping_potential: str = "target"
     collision_penalty: float = 0.0
 
     def __post_init__(self) -> None:
@@ -93,6 +101,9 @@ class ContinuousWarehouseConfig:
                 raise ValueError(f"{name} must be a number >= 0, got {value!r}")
         if self.reward_type not in REWARD_TYPES:
             raise ValueError(f"reward_type={self.reward_type!r} is not valid; valid choices: {list(REWARD_TYPES)}")
+        if self.shaping_potential not in SHAPING_POTENTIALS:
+            raise ValueError(f"shaping_potential={self.shaping_potential!r} is not valid; valid choices: "
+                             f"{list(SHAPING_POTENTIALS)}")
         if self.observation_layout not in OBSERVATION_LAYOUTS:
             raise ValueError(f"observation_layout={self.observation_layout!r} is not valid; valid choices: "
                              f"{list(OBSERVATION_LAYOUTS)}")

@@ -18,7 +18,7 @@ One *decision* (one ``env.step``) applies every robot's action for ``substeps`` 
    left). Dropping an unrequested package in a zone does nothing but drop it.
 5. **Rewards**: +1 per delivery (to the deliverer, or to every robot with ``reward_type='team'``),
    plus the optional shaping ``Phi(s') - Phi(s)`` with ``Phi = -shaping * distance to the target``
-   (:func:`targets`), minus the optional ``collision_penalty`` per blocked robot.
+   (:func:`targets`), or to the end of the delivery with ``shaping_potential='path'`` (:func:`potential`), minus the optional ``collision_penalty`` per blocked robot.
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ class Rules:
     max_steps: int
     team_reward: bool
     shaping: float
+    path_potential: bool  # Phi counts the rest of the delivery route, not just the way to the target
     collision_penalty: float
 
     @classmethod
@@ -67,7 +68,7 @@ class Rules:
                    decision_seconds=config.decision_seconds, move_speed=config.move_speed,
                    radius=config.robot_radius, pickup_range=config.pickup_range, zone_radius=config.zone_radius,
                    max_steps=config.max_steps, team_reward=config.reward_type == "team", shaping=config.shaping,
-                   collision_penalty=config.collision_penalty)
+                   path_potential=config.shaping_potential == "path", collision_penalty=config.collision_penalty)
 
 
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
@@ -137,9 +138,15 @@ def targets(layout: Layout, rules: Rules, state: ContinuousState):
     return target, has_target, carrying_requested, requested
 
 
-def potential(rules: Rules, robot_pos: torch.Tensor, target: torch.Tensor, has_target: torch.Tensor) -> torch.Tensor:
-    """``Phi [B, n]``: ``-shaping * distance to the target`` (0 without a target)."""
+def potential(layout: Layout, rules: Rules, robot_pos: torch.Tensor, target: torch.Tensor, has_target: torch.Tensor,
+              carrying_requested: torch.Tensor) -> torch.Tensor:
+    """``Phi [B, n]``: ``-shaping * distance`` (0 without a target), the distance to the target, or with
+    ``path_potential`` the rest of the delivery route: to the target package, plus from it to its
+    nearest zone unless the robot already carries a requested package (then the target is a zone)."""
     distance = (target - robot_pos).norm(dim=-1)
+    if rules.path_potential:
+        onward = (target.unsqueeze(2) - layout.zone_center).norm(dim=-1).min(-1).values  # [B, n]
+        distance = distance + torch.where(carrying_requested, torch.zeros_like(onward), onward)
     return torch.where(has_target, -rules.shaping * distance, torch.zeros_like(distance))
 
 
@@ -195,8 +202,8 @@ def transition(layout: Layout, rules: Rules, state: ContinuousState, actions: to
     n, P = rules.n_robots, rules.n_packages
     robot_index = torch.arange(n, device=actions.device)
     if rules.shaping:
-        old_target, old_has_target, _, _ = targets(layout, rules, state)
-        old_potential = potential(rules, state.robot_pos, old_target, old_has_target)
+        old_target, old_has_target, old_carrying_requested, _ = targets(layout, rules, state)
+        old_potential = potential(layout, rules, state.robot_pos, old_target, old_has_target, old_carrying_requested)
 
     pos, heading, blocked = move(layout, rules, state.robot_pos, state.robot_heading, actions)
     velocity = (pos - state.robot_pos) / rules.decision_seconds
@@ -256,8 +263,9 @@ def transition(layout: Layout, rules: Rules, state: ContinuousState, actions: to
     else:
         reward = delivering.to(pos.dtype)
     if rules.shaping:
-        new_target, new_has_target, _, _ = targets(layout, rules, next_state)
-        reward = reward + potential(rules, pos, new_target, new_has_target) - old_potential
+        new_target, new_has_target, new_carrying_requested, _ = targets(layout, rules, next_state)
+        reward = reward + potential(layout, rules, pos, new_target, new_has_target, new_carrying_requested) \
+            - old_potential
     if rules.collision_penalty:
         reward = reward - rules.collision_penalty * blocked.to(pos.dtype)
     info = StepInfo(reward=reward, deliveries=deliveries, collisions=blocked.sum(1), delivered_by=delivering,

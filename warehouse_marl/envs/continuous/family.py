@@ -45,6 +45,7 @@ class ContinuousOverrides:
     observation_layout: str | None = None  # lidar, paper
     reward_type: str | None = None  # individual, team
     shaping: float | None = None
+    shaping_potential: str | None = None  # target, path
     collision_penalty: float | None = None
 
 
