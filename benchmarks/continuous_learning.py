@@ -104,10 +104,11 @@ def main() -> None:
         deliveries = [final_deliveries(run_dir) for run_dir in run_dirs]
         finals = [final_row(run_dir) for run_dir in run_dirs]
         mean, std = mean_std(deliveries)
+        seeds = f"{len(run_dirs)} seed" + ("s" if len(run_dirs) > 1 else "")
         team = sum(f["team"] for f in finals) / len(finals)
         wall = sum(f["wall_time"] for f in finals) / len(finals)
         label = f"{algo} + GRU" if algo == "qmix" else algo
-        lines.append(f"| {label} | {finals[0]['frames']:,} | **{mean:.2f}** ± {std:.2f} ({len(run_dirs)} seeds) | "
+        lines.append(f"| {label} | {finals[0]['frames']:,} | **{mean:.2f}** ± {std:.2f} ({seeds}) | "
                      f"{', '.join(f'{d:.2f}' for d in deliveries)} | {team:.2f} | {wall / 60:.1f} min |")
     print("\n".join(lines))
     args.out.mkdir(parents=True, exist_ok=True)

@@ -4,7 +4,8 @@
 # each robot's delivery route (it telescopes: no cycle of states earns anything; with the `path`
 # potential a pick-up costs nothing) helps learning find the first deliveries, and the action mask
 # offers PICKUP_DROP only where it acts. Both measured in benchmarks/README.md ("Learning the
-# continuous warehouse"): with the `target` potential and no mask, IPPO delivered nothing in 300k steps.
+# continuous warehouse"): with the `target` potential IPPO had delivered nothing after 154k-205k steps
+# (with and without the mask); with `path` and the mask it delivered from ~100k.
 defaults:
   - continuous_schema
 name: continuous_warehouse
