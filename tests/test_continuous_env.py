@@ -481,3 +481,21 @@ def test_compiled_dynamics_match_eager():
     for key in (("next", "agents", "observation"), ("next", "agents", "reward"), ("next", "state"),
                 ("next", "stats", "deliveries"), ("next", "stats", "collisions"), ("next", "agents", "action_mask")):
         torch.testing.assert_close(a[key], b[key], atol=1e-4, rtol=1e-4, msg=str(key))
+
+
+@pytest.mark.parametrize(("algo", "model", "num_envs", "lr"), [("ippo", "mlp", 128, 1e-3), ("qmix", "gru", 128, 1e-3)])
+def test_learning_settings_are_picked_for_the_continuous_warehouse(algo, model, num_envs, lr):
+    """``conf/tuning/continuous_warehouse_<algo>.yaml`` applies to env=continuous_warehouse (the settings that
+    learned, benchmarks/README.md), within the paper's 1M steps, with the path potential and the mask."""
+    from hydra import compose, initialize_config_module
+
+    from warehouse_marl.training import register_schemas, to_settings
+
+    register_schemas()
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        settings = to_settings(compose(config_name="config", overrides=[
+            "env=continuous_warehouse", f"algo={algo}", f"model={model}", "run_dir=unused"]))
+    assert (settings.algo.num_envs, settings.algo.lr) == (num_envs, lr)
+    assert settings.train.total_frames <= 1_000_000
+    assert settings.train.total_frames % settings.algo.frames_per_batch == 0
+    assert settings.env.action_mask and settings.env.overrides.shaping_potential == "path"
