@@ -236,3 +236,16 @@ def test_real_quick_runs_through_the_cli(tmp_path):
     assert (tmp_path / "report" / "curves_tiny_2ag_100steps.png").is_file()
     (row,) = read_csv(tmp_path / "report" / "aggregate.csv")
     assert row["seeds"] == "0;1" and row["final_frames_min"] == "1920" and row["cut_short_seeds"] == ""
+
+
+def test_episode_length_of_each_family():
+    from omegaconf import OmegaConf
+
+    from warehouse_marl.reporting.runs import episode_length
+
+    def length(family, **overrides):
+        return episode_length(OmegaConf.create({"env": {"family": family, "overrides": overrides}}))
+
+    assert (length("rware"), length("rware", max_steps=100)) == (500, 100)
+    assert (length("mpe"), length("vmas"), length("continuous"), length("continuous", max_steps=50)) == (25, 100, 200, 50)
+    assert length("unity") is None and length("unity", max_steps=80) == 80

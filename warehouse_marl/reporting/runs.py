@@ -22,7 +22,8 @@ RUN_FILES = ("config.yaml", "metrics.csv")
 EVAL_KEY = "eval/team_return"
 
 # Per env family: the ``env.overrides`` key that sets the episode length, and the length when unset.
-EPISODE_LENGTH = {"rware": ("max_steps", 500), "mpe": ("max_cycles", 25), "vmas": ("max_steps", 100)}
+EPISODE_LENGTH = {"rware": ("max_steps", 500), "mpe": ("max_cycles", 25), "vmas": ("max_steps", 100),
+                  "continuous": ("max_steps", 200)}
 
 
 class ReportError(Exception):
@@ -164,8 +165,8 @@ def load_run(path: Path) -> Run:
 
 
 def episode_length(config: DictConfig) -> int | None:
-    """Steps per episode from ``env.overrides`` (RWARE ``max_steps``, MPE ``max_cycles``, VMAS
-    ``max_steps``; null means the family's default: 500, 25, 100). None for an unknown family
+    """Steps per episode from ``env.overrides`` (RWARE ``max_steps``, MPE ``max_cycles``, VMAS and the
+    continuous warehouse ``max_steps``; null means the family's default: 500, 25, 100, 200). None for an unknown family
     without a ``max_steps`` / ``max_cycles`` override."""
     family = OmegaConf.select(config, "env.family", default=None)
     overrides = OmegaConf.select(config, "env.overrides", default=None) or {}
