@@ -3,6 +3,7 @@
     python benchmarks/train_throughput.py                    # every algorithm, default settings
     python benchmarks/train_throughput.py --paper-ratio      # off-policy at the paper's update ratio
     python benchmarks/train_throughput.py --algos qmix ippo --batches 20
+    python benchmarks/train_throughput.py --algos --gru --gru-rows "paper protocol"   # GRU rows only
 
 Frames/s are measured after a warm-up (replay buffers filled, first updates done) over whole
 collector batches, exactly as ``warehouse-marl-train`` runs them (no evaluation or logging).
@@ -41,6 +42,15 @@ PAPER_RATIO_GRU = {
                                                                     "env.state=concat"],
     "paper ratio, 160 x 100, concat state + shared trunk": GRU + ["algo.seq_len=100", "algo.sequences_per_update=160",
                                                                  "env.state=concat", "algo.hypernet_shared_trunk=true"],
+    # The paper's protocol (100-step episodes): windows anywhere cross an episode start almost always
+    # (the GRU then runs two padded segments per window); tiled windows are whole episodes.
+    "paper protocol (100-step episodes), concat + trunk, windows anywhere": GRU + [
+        "algo.seq_len=100", "algo.sequences_per_update=160", "env.state=concat", "algo.hypernet_shared_trunk=true",
+        "env.overrides.max_steps=100"],
+    "paper protocol (100-step episodes), concat + trunk, windows tile episodes": GRU + [
+        "algo.seq_len=100", "algo.sequences_per_update=160", "env.state=concat", "algo.hypernet_shared_trunk=true",
+        "env.overrides.max_steps=100", "algo.window_starts=episode"],
+    "experiment=paper_default (100-step episodes)": ["model=gru", "experiment=paper_default", "env.overrides.max_steps=100"],
 }
 # The setting of the tiny-2ag run in benchmarks/README.md (experiment=qmix_gru_fast).
 FAST_GRU = {"qmix_gru_fast: 128 x 100-step windows per 640 frames": ["experiment=qmix_gru_fast"]}
@@ -95,6 +105,7 @@ def main() -> None:
     parser.add_argument("--paper-ratio", action="store_true", help="off-policy algorithms at the paper's ratio")
     parser.add_argument("--compile", action="store_true", help="env.compile=true")
     parser.add_argument("--gru", action="store_true", help="also qmix with GRU agents at the paper's ratio")
+    parser.add_argument("--gru-rows", default="", help="only the GRU rows whose setting contains this text")
     args = parser.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, "
           f"torch {torch.__version__}")
@@ -108,6 +119,8 @@ def main() -> None:
             print(_row(algo, setting, result), flush=True)
     if args.gru:
         for setting, overrides in {**PAPER_RATIO_GRU, **FAST_GRU}.items():
+            if args.gru_rows not in setting:
+                continue
             print(_row("qmix + GRU(64)", setting, measure("qmix", overrides, args.batches)), flush=True)
 
 

@@ -26,6 +26,7 @@ from tensordict import TensorDict
 from warehouse_marl.algorithms import EnvInfo, build_algorithm
 from warehouse_marl.algorithms.value_decomposition import FrameEGreedy, epsilon_at
 from warehouse_marl.training import Trainer, register_schemas, to_settings
+from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.config import (
     ModelSettings,
     PPOSettings,
@@ -278,6 +279,55 @@ def test_ippo_gae_bootstraps_at_truncation_not_at_termination():
     value_target = batch.get(loss.tensor_keys.value_target).squeeze(-1)[0]
     torch.testing.assert_close(advantage, torch.tensor([[1.25, 2.5], [1.0, 2.0], [-1.0, -2.0]]))
     torch.testing.assert_close(value_target, torch.tensor([[2.25, 4.5], [3.0, 6.0], [2.0, 4.0]]))
+
+
+def _gae_case(advantage_scaling: str):
+    """The GAE case above (V(x) = x, value targets [2.25, 4.5, 3, 6, 2, 4]) with one learning pass."""
+    info = EnvInfo(n_agents=2, n_actions=3, obs_shape=(1,), state_shape=None)
+    algo = PPOSettings(name="ippo", gamma=0.5, gae_lambda=0.5, epochs=1, minibatch_size=3, lr=1e-9,
+                       advantage_scaling=advantage_scaling, num_envs=1, frames_per_batch=3)
+    parts = build_algorithm("ippo", info, algo, ModelSettings(hidden=[1], critic_hidden=[1], agent_id=False))
+    _set(parts.loss.critic_network_params, {("0", "weight"): [[1.0]], ("0", "bias"): [0.0], ("2", "weight"): [[1.0]],
+                                            ("2", "bias"): [0.0]})
+    obs = torch.tensor([1.0, 2.0, 3.0]).view(1, 3, 1, 1) * torch.tensor([1.0, 2.0]).view(1, 1, 2, 1)
+    done = torch.tensor([False, True, True]).view(1, 3, 1)
+    terminated = torch.tensor([False, False, True]).view(1, 3, 1)
+    batch = TensorDict({"agents": {"observation": obs, "action": torch.zeros(1, 3, 2, dtype=torch.long)},
+                        "next": {"agents": {"observation": obs * torch.tensor([2.0, 2.0, 8 / 3]).view(1, 3, 1, 1),
+                                            "reward": obs * torch.tensor([1.0, 0.5, 2 / 3]).view(1, 3, 1, 1)},
+                                 "done": done, "terminated": terminated, "truncated": done & ~terminated}},
+                       batch_size=[1, 3])
+    with torch.no_grad():  # the collector records the behaviour policy's log-probabilities
+        parts.collection_policy(batch)
+    learner = Learner(parts, algo, compact=None, device=torch.device("cpu"))
+    learner.learn(batch)
+    return parts.loss
+
+
+def test_running_advantage_scaling_divides_by_the_std_of_every_value_target_seen():
+    loss = _gae_case("running")
+    # population std of [2.25, 4.5, 3, 6, 2, 4]: mean 3.625, variance 11.46875 / 6
+    assert float(loss.advantage_norm.count) == 6 and float(loss.advantage_norm.mean) == pytest.approx(3.625)
+    assert float(loss.advantage_norm.scale()) == pytest.approx(math.sqrt(11.46875 / 6), rel=1e-5)
+    assert not loss.normalize_advantage  # the minibatch standardisation is off
+
+
+def test_percentile_advantage_scaling_never_amplifies():
+    loss = _gae_case("percentile")
+    # EMA (rate 0.01) from 0 towards the 5 % / 95 % quantiles (2.0625, 5.625): a range of 0.0356, floored at 1
+    assert float(loss.advantage_norm.high - loss.advantage_norm.low) == pytest.approx(0.01 * (5.625 - 2.0625), rel=1e-4)
+    assert float(loss.advantage_norm.scale()) == 1.0
+
+
+@pytest.mark.parametrize("scaling", ["minibatch", "none"])
+def test_minibatch_and_no_advantage_scaling_keep_no_running_statistics(scaling):
+    loss = _gae_case(scaling)
+    assert loss.advantage_norm is None and loss.normalize_advantage == (scaling == "minibatch")
+
+
+def test_an_unknown_advantage_scaling_is_refused_naming_the_choices():
+    with pytest.raises(ValueError, match=r"algo.advantage_scaling='batch'.*\['minibatch', 'none', 'percentile', 'running'\]"):
+        PPOSettings(advantage_scaling="batch")
 
 
 # ---------------------------------------------------------------------------------------------

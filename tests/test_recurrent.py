@@ -209,3 +209,32 @@ def test_sequence_replay_windows_are_consecutive_and_never_cross_the_write_curso
     assert (sample["step"].diff(dim=1) == 1).all(), "a window must be consecutive steps"
     assert (sample["env"] == sample["env"][:, :1]).all(), "a window must stay in one environment"
     assert sample["step"].min() >= 25 - 12, "only the last 12 steps are kept"
+
+
+def test_episode_aligned_windows_tile_the_episodes():
+    """``aligned=True``: a window starts at an episode start or a multiple of seq_len after one, across
+    batch boundaries and the ring buffer's wrap; with 6-step episodes and 3-step windows no window
+    holds an episode start after its first step (the GRU then needs no padded segments)."""
+    replay = SequenceReplay(capacity_steps=20, num_envs=2, compact=lambda batch: batch.reshape(-1),
+                            generator=torch.Generator().manual_seed(0), aligned=True)
+    offsets = torch.tensor([0, 4])[:, None]  # env 1's episodes start 4 steps later
+    for batch_index in range(7):  # batches of 5 steps: episodes and batches out of step; wraps
+        step = torch.arange(5) + 5 * batch_index
+        episode_step = (step - offsets) % 6
+        if batch_index == 0:  # the first step of a stream is an episode start (the collector's reset)
+            episode_step[1, :4] = torch.arange(4)
+        replay.extend(TensorDict({"step": step.expand(2, 5).clone(), "episode_step": episode_step,
+                                  "is_init": (episode_step == 0).unsqueeze(-1)}, batch_size=[2, 5]))
+    sample = replay.sample(400, 3)
+    assert (sample["step"].diff(dim=1) == 1).all() and sample["step"].min() >= 35 - 20
+    assert (sample["episode_step"][:, 0] % 3 == 0).all(), "windows start on an episode's 3-step tile"
+    assert not sample["is_init"][:, 1:].any(), "no episode starts inside a window"
+    assert len(set(sample["step"][:, 0].tolist())) > 3, "several start positions are used"
+
+
+def test_aligned_windows_fall_back_to_anywhere_when_no_stored_window_starts_a_tile():
+    replay = SequenceReplay(capacity_steps=5, num_envs=1, compact=lambda batch: batch.reshape(-1), aligned=True)
+    for first in (0, 3):  # one 6-step episode; the buffer keeps its steps 1..5: no 4-step window starts a tile
+        replay.extend(TensorDict({"step": torch.arange(first, first + 3)[None],
+                                  "is_init": (torch.arange(first, first + 3) == 0).view(1, 3, 1)}, batch_size=[1, 3]))
+    assert set(replay.sample(50, 4)["step"][:, 0].tolist()) == {1, 2}

@@ -28,8 +28,9 @@ REPS = 300  # enough for the checks; the CLI's default is 2000
 
 def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: int = 0, max_steps: int | None = 100,
               task: str = "tiny-2ag", total_frames: int = 2000, last_frames: int = 2000, evals: bool = True,
-              model: str = "mlp", experiment: str | None = None) -> Path:
-    """A run directory as the trainer writes it: evaluations at half time (final / 2) and at the end (final)."""
+              model: str = "mlp", experiment: str | None = None, sampled: float | None = None) -> Path:
+    """A run directory as the trainer writes it: evaluations at half time (final / 2) and at the end (final;
+    with ``sampled``, also a sampled-action evaluation of that value)."""
     run = root / name
     run.mkdir(parents=True)
     config = {"env": {"name": task.replace("-", "_"), "family": "rware", "task": task,
@@ -39,14 +40,15 @@ def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: 
     if experiment:
         (run / ".hydra").mkdir()
         OmegaConf.save(OmegaConf.create([f"experiment={experiment}", f"seed={seed}"]), run / ".hydra" / "overrides.yaml")
-    columns = ["frames", "train/wall_time", "train/team_return", "eval/team_return", "eval/agent_return"]
+    columns = ["frames", "train/wall_time", "train/team_return", "eval/team_return", "eval/agent_return",
+               "eval_sampled/team_return"]
     half = last_frames // 2
     rows = [{"frames": half, "train/wall_time": 5.0, "train/team_return": 0.1},
             {"frames": last_frames, "train/wall_time": 10.0 + seed, "train/team_return": 0.2}]
     if evals:
         rows.insert(1, {"frames": half, "eval/team_return": final / 2, "eval/agent_return": final / 4})
         rows.append({"frames": last_frames, "train/wall_time": 11.0 + seed, "eval/team_return": final,
-                     "eval/agent_return": final / 2})
+                     "eval/agent_return": final / 2, "eval_sampled/team_return": sampled})
     with open(run / "metrics.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
@@ -85,7 +87,8 @@ def test_mean_iqm_and_per_seed_values(tmp_path):
     for seed, final in enumerate([1.0, 2.0, 3.0, 10.0]):
         write_run(tmp_path / "runs", f"qmix_s{seed}", final, seed=seed)
     for seed, final in enumerate([0.5, 0.25]):
-        write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, model="mlp", experiment="quick")
+        write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, model="mlp", experiment="quick",
+                  sampled=2 * final)
     report(tmp_path / "runs", "--out", tmp_path / "out")
     rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
     assert set(rows) == {"qmix", "ippo [quick]"}
@@ -96,10 +99,13 @@ def test_mean_iqm_and_per_seed_values(tmp_path):
     assert qmix["episode_length"] == "100" and qmix["final_frames_max"] == "2000" and qmix["cut_short_seeds"] == ""
     assert float(qmix["wall_time_mean_s"]) == pytest.approx(np.mean([11, 12, 13, 14]))
     assert float(rows["ippo [quick]"]["mean"]) == pytest.approx(0.375)
+    # the sampled-action evaluation beside the greedy one, where the runs logged it (2 x final here)
+    assert float(rows["ippo [quick]"]["sampled_mean"]) == pytest.approx(0.75) and qmix["sampled_mean"] == ""
+    assert rows["ippo [quick]"]["final_sampled_returns"] == "1.0;0.5"
 
     data = json.loads((tmp_path / "out" / "aggregate.json").read_text())
     (section,) = data["sections"]
-    assert section["protocol"] == "100-step episodes"
+    assert section["protocol"] == "paper protocol (100-step episodes)"
     variant = next(v for v in section["variants"] if v["variant"] == "qmix")
     assert variant["iqm"] == pytest.approx(2.5) and variant["mean"] == pytest.approx(4.0)
     assert [run["final_return"] for run in variant["runs"]] == [1.0, 2.0, 3.0, 10.0]
@@ -181,7 +187,7 @@ def test_paper_number_only_under_the_papers_protocol(tmp_path):
     text = (tmp_path / "out" / "report.md").read_text()
     (row_500,) = [line for line in text.splitlines() if line.startswith("| qmix | 1 | 9.00 [9.00, 9.00] |")]
     assert row_500.endswith("| — |")
-    assert "3.25 (20M steps) |" in text[:text.index("500-step episodes\n")]
+    assert "3.25 (20M steps) |" in text[:text.index("standard protocol (500-step episodes)\n")]
     assert "random 0.05" in text
 
 
@@ -231,7 +237,7 @@ def test_real_quick_runs_through_the_cli(tmp_path):
                             text=True, timeout=120)
     assert result.returncode == 0, result.stderr[-3000:]
     text = (tmp_path / "report" / "report.md").read_text()
-    assert "## tiny_2ag (rware tiny-2ag), 100-step episodes" in text
+    assert "## tiny_2ag (rware tiny-2ag), paper protocol (100-step episodes)" in text
     assert "| ippo [quick] | 2 | " in text and "0.13 (20M steps, vanilla) |" in text
     assert (tmp_path / "report" / "curves_tiny_2ag_100steps.png").is_file()
     (row,) = read_csv(tmp_path / "report" / "aggregate.csv")

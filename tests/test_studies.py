@@ -147,7 +147,7 @@ def test_ray_launcher_configs_compose(launcher, address, task_cpus):
 
 
 def test_study_protocols_set_the_episode_length_and_the_budget():
-    assert study_names() == ["mpe", "paper"]
+    assert study_names() == ["continuous", "mpe", "paper"]
     assert (protocol_episode_steps("paper"), protocol_episode_steps("standard")) == (100, 500)
     paper = settings("study=paper", "variant=qmix_gru_paper_default", "study.frames=200000")
     assert paper.env.overrides.max_steps == 100 and paper.train.total_frames == 200_000
@@ -159,6 +159,11 @@ def test_study_protocols_set_the_episode_length_and_the_budget():
     # the MPE study keeps each algorithm's tuned budget unless study.frames says otherwise
     assert settings("study=mpe", "variant=masac", "env=mpe_simple_spread").train.total_frames == 30_000
     assert settings("study=mpe", "variant=masac", "env=mpe_simple_spread", "study.frames=1000").train.total_frames == 1000
+    # the continuous study too: the tuned 998,400 frames (the paper's 1M) for QMIX+GRU and IPPO
+    qmix = settings("study=continuous", "variant=qmix_gru", "env=continuous_warehouse")
+    assert (qmix.algo.name, qmix.model.name, qmix.train.total_frames) == ("qmix", "gru", 998_400)
+    assert qmix.env.family == "continuous" and qmix.resume == "auto"
+    assert settings("study=continuous", "variant=ippo", "env=continuous_warehouse", "study.frames=5000").train.total_frames == 5000
     with pytest.raises(Exception, match=r"study.protocol='long' is not valid; valid choices: \['paper', 'standard'\]"):
         settings("study=paper", "study.protocol=long")
     with pytest.raises(Exception, match="study.seeds must be > 0"):
@@ -176,10 +181,16 @@ def test_every_paper_variant_composes_into_its_algorithm():
         assert algo == variant.split("_")[0]
 
 
+def test_the_continuous_study_grid():
+    config = compose_config("study=continuous", "run_dir=unused", hydra_config=True)
+    assert str(config.hydra.sweeper.params.variant).split(",") == ["random", "ippo", "qmix_gru"]
+    assert str(config.hydra.sweeper.params.env) == "continuous_warehouse"
+
+
 def test_study_cli_rejects_an_unknown_study_and_names_the_valid_ones(tmp_path):
     result = subprocess.run([sys.executable, "-m", "warehouse_marl.studies", "papr"], cwd=tmp_path,
                             capture_output=True, text=True, timeout=120)
-    assert result.returncode != 0 and "unknown study 'papr'; valid choices: ['mpe', 'paper']" in result.stderr
+    assert result.returncode != 0 and "unknown study 'papr'; valid choices: ['continuous', 'mpe', 'paper']" in result.stderr
 
 
 # ---------------------------------------------------------------------------------------------- real sweeps

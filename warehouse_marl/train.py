@@ -62,6 +62,8 @@ def run(cfg: DictConfig) -> float:
         raise SystemExit(f"warehouse-marl-train: {error}") from None
     final = trainer.run()
     stats = "".join(f", {name} {final[f'eval/{name}']:.2f}" for name in trainer.stats[:1])
+    if "eval_sampled/team_return" in final:
+        stats += f"; with sampled actions {final['eval_sampled/team_return']:.2f}"
     print(f"{settings.algo.name} on {trainer.family.describe()}: greedy team return {final['eval/team_return']:.2f} "
           f"(mean per agent {final['eval/agent_return']:.2f}{stats}) after {trainer.frames:,} frames in "
           f"{trainer.wall_time / 60:.1f} min; run directory {settings.run_dir}")

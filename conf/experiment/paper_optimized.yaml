@@ -28,5 +28,8 @@ algo:
   target_update_interval: 200
   double_q: true
   standardise_rewards: false
+  # Windows tile episodes (start at an episode start or k x seq_len after one), as EPyMARL's batches
+  # of whole episodes: under the paper's protocol (100-step episodes) every window is one episode.
+  window_starts: episode
 train:
   total_frames: 20000000

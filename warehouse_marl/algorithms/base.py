@@ -44,6 +44,9 @@ class AlgorithmParts:
             ``InitTracker`` and a hidden-state primer for recurrent agents); fresh ones per env, since
             a transform adapts its specs to its env's batch size.
         unread_keys: entries of a collected batch the loss never reads; the replay does not store them.
+        stochastic_policy: the greedy policy is the mode of a distribution (PPO, SAC actors): the loop
+            also evaluates it with sampled actions (``eval_sampled/…``), since a deterministic
+            policy can deadlock where the sampled one it was trained as does not.
     """
 
     loss: LossModule | None
@@ -58,6 +61,7 @@ class AlgorithmParts:
     sequence_replay: tuple[int, int] | None = None
     env_transforms: Callable[[], list] = field(default=lambda: [])
     unread_keys: tuple = ()
+    stochastic_policy: bool = False
 
 
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]

@@ -16,6 +16,7 @@ from tensordict.nn import TensorDictModule
 from torch.distributions import Categorical
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MaskedCategorical, ProbabilisticActor
+from torchrl.modules.value_norm import PercentileValueNorm, RunningValueNorm, ValueNorm
 from torchrl.objectives import ValueEstimators
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
@@ -45,6 +46,23 @@ def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = N
                               default_interaction_type=ExplorationType.RANDOM, **kwargs)
 
 
+def make_advantage_norm(scaling: str, device) -> ValueNorm | None:
+    """The TorchRL normaliser that scales advantages (``algo.advantage_scaling``), None for
+    ``minibatch`` (the loss standardises each minibatch itself) and ``none``.
+
+    Standardising every minibatch makes the advantages unit-sized whatever the batch holds: when a
+    batch earns no reward they are the critic's noise blown up to the size of a real signal, which
+    walks the policy away from the behaviour that found rewards (an IPPO stall on RWARE). The
+    running normalisers divide by statistics of every value target seen so far (the learner updates
+    them once per collected batch), so a batch without signal stays small next to the entropy bonus.
+    """
+    if scaling == "running":
+        return RunningValueNorm(shape=1, device=device)
+    if scaling == "percentile":
+        return PercentileValueNorm(shape=1, device=device)
+    return None
+
+
 def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
     keys = env.keys
     actor = make_categorical_actor(env, model)
@@ -59,7 +77,8 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         critic = TensorDictModule(critic_net, in_keys=[keys.observation], out_keys=[keys.state_value])
         loss_cls = IPPOLoss
     loss = loss_cls(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coef,
-                    critic_coeff=algo.critic_coef, normalize_advantage=algo.normalize_advantage,
+                    critic_coeff=algo.critic_coef, normalize_advantage=algo.advantage_scaling == "minibatch",
+                    advantage_norm=make_advantage_norm(algo.advantage_scaling, env.device),
                     loss_critic_type="smooth_l1")
     # Per-agent rewards; per-agent done flags where the env has them, else the root ones, which
     # MultiAgentGAE broadcasts to the agents.
@@ -74,6 +93,7 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         off_policy=False,
         loss_terms=("loss_objective", "loss_critic", "loss_entropy"),
         prepare=reward_step(env, algo.name, algo.reward),
+        stochastic_policy=True,
     )
 
 

@@ -71,4 +71,5 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         prepare=chain(per_agent_done_step(env), reward_step(env, "masac", algo.reward)),
         target_updater=SoftUpdate(loss, tau=algo.target_tau),
         extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
+        stochastic_policy=True,
     )

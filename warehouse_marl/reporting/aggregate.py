@@ -59,6 +59,12 @@ class VariantSummary:
         return np.array([run.final_return for run in self.runs])
 
     @property
+    def sampled_mean(self) -> float | None:
+        """Mean over seeds of the final sampled-action evaluation (None unless every run logged one)."""
+        values = [run.final_sampled_return for run in self.runs]
+        return None if any(value is None for value in values) else float(np.mean(values))
+
+    @property
     def wall_time(self) -> float | None:
         """Mean final ``train/wall_time`` over the runs that logged one (seconds)."""
         times = [run.wall_time for run in self.runs if run.wall_time is not None]
@@ -101,7 +107,7 @@ class Section:
 
     @property
     def protocol(self) -> str:
-        return protocol_label(self.episode_length)
+        return protocol_label(self.episode_length, self.env_family)
 
     @property
     def title(self) -> str:
@@ -244,6 +250,9 @@ def variant_records(sections: list[Section]) -> list[dict]:
                 "variant": v.variant, "algo": first.algo, "model": first.model, "experiment": first.experiment or "",
                 "n_seeds": len(v.runs), "seeds": ";".join(str(run.seed) for run in v.runs),
                 "final_returns": ";".join(repr(run.final_return) for run in v.runs),
+                "final_sampled_returns": ";".join("" if run.final_sampled_return is None else repr(run.final_sampled_return)
+                                                  for run in v.runs),
+                "sampled_mean": v.sampled_mean,
                 "iqm": v.iqm.value, "iqm_low": v.iqm.low, "iqm_high": v.iqm.high,
                 "mean": v.mean.value, "mean_low": v.mean.low, "mean_high": v.mean.high,
                 "final_frames_min": min(run.final_frames for run in v.runs),
@@ -273,6 +282,7 @@ def report_json(sections: list[Section], skipped: list[SkippedRun], settings: di
             record = dict(record, seeds=[run.seed for run in v.runs], final_returns=v.returns.tolist(),
                           cut_short_seeds=[run.seed for run in v.runs if run.cut_short], runs=[{
                 "seed": run.seed, "final_return": run.final_return, "final_agent_return": run.final_agent_return,
+                "final_sampled_return": run.final_sampled_return,
                 "final_frames": run.final_frames, "last_frames": run.last_frames, "total_frames": run.total_frames,
                 "cut_short": run.cut_short, "wall_time_s": run.wall_time, "path": shown_path(run.path)} for run in v.runs])
             variants.append(record)

@@ -24,8 +24,11 @@ def render_report(sections: list[Section], skipped: list[SkippedRun], settings: 
         "(the greedy policy's team return, averaged over the run's evaluation episodes). IQM (mean of the middle "
         "50 % of runs) and mean are over seeds, with 95 % stratified-bootstrap confidence intervals from rliable "
         f"(percentile method, {settings['reps']:,} replications, NumPy seed {settings['seed']}). Frames are "
-        "environment steps. Each section's protocol is its episode length: numbers under different protocols "
-        "are not comparable. † marks a run cut short: its last frame count is below its `train.total_frames` "
+        "environment steps. Each section's protocol is its episode length (RWARE: the paper's protocol is 100-step "
+        "episodes, the standard one 500): numbers under different protocols "
+        "are not comparable. \"sampled\" is the same final policy evaluated with actions sampled from its "
+        "distribution (PPO and SAC actors; a deterministic policy can deadlock where the sampled one does not). "
+        "† marks a run cut short: its last frame count is below its `train.total_frames` "
         "(stopped early, or still running).",
     ]
     for section in sections:
@@ -42,8 +45,8 @@ def _section(section: Section, image: str | None) -> list[str]:
              f"Protocol: **{section.protocol}** for every number in this section; {len(section.variants)} "
              f"variant{_s(len(section.variants))}, {n_runs} run{_s(n_runs)}.", "",
              "| variant | seeds | IQM [95% CI] | mean [95% CI] | per seed (seed: final return) | frames | "
-             "mean wall time | paper |",
-             "|---|---|---|---|---|---|---|---|"]
+             "sampled (mean) | mean wall time | paper |",
+             "|---|---|---|---|---|---|---|---|---|"]
     lines += [_row(v) for v in section.variants]
     single = [v.variant for v in section.variants if len(v.runs) == 1]
     if single:
@@ -87,7 +90,8 @@ def _row(v: VariantSummary) -> str:
     frames = sorted({run.final_frames for run in v.runs})
     frames_text = f"{frames[0]:,}" if len(frames) == 1 else f"{frames[0]:,}–{frames[-1]:,}"
     paper = v.paper.describe() if v.paper else "—"
-    cells = [v.variant, str(len(v.runs)), v.iqm.describe(), v.mean.describe(), per_seed, frames_text,
+    sampled = "—" if v.sampled_mean is None else f"{v.sampled_mean:.2f}"
+    cells = [v.variant, str(len(v.runs)), v.iqm.describe(), v.mean.describe(), per_seed, frames_text, sampled,
              _duration(v.wall_time), paper]
     return "| " + " | ".join(cells) + " |"
 

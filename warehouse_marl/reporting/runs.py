@@ -20,6 +20,7 @@ from omegaconf.errors import OmegaConfBaseException
 
 RUN_FILES = ("config.yaml", "metrics.csv")
 EVAL_KEY = "eval/team_return"
+SAMPLED_KEY = "eval_sampled/team_return"  # the same policy with sampled actions (PPO, SAC); absent otherwise
 
 # Per env family: the ``env.overrides`` key that sets the episode length, and the length when unset.
 EPISODE_LENGTH = {"rware": ("max_steps", 500), "mpe": ("max_cycles", 25), "vmas": ("max_steps", 100),
@@ -34,7 +35,8 @@ class ReportError(Exception):
 class Run:
     """One finished (or stopped) training run, as read from its directory.
 
-    ``final_*`` come from the last greedy evaluation row; ``curve`` is every evaluation row as
+    ``final_*`` come from the last greedy evaluation row (``final_sampled_return``: the sampled-action
+    evaluation of that row, None where the run logs none); ``curve`` is every evaluation row as
     ``(frames, eval/team_return)`` pairs in frame order; ``last_frames`` is the largest frame count in
     ``metrics.csv``; ``wall_time`` the last ``train/wall_time`` (seconds, None if never logged).
     """
@@ -51,6 +53,7 @@ class Run:
     total_frames: int | None
     final_return: float
     final_agent_return: float | None
+    final_sampled_return: float | None
     final_frames: int
     last_frames: int
     wall_time: float | None
@@ -64,7 +67,7 @@ class Run:
 
     @property
     def protocol(self) -> str:
-        return protocol_label(self.episode_length)
+        return protocol_label(self.episode_length, self.env_family)
 
     @property
     def cut_short(self) -> bool:
@@ -86,9 +89,18 @@ def shown_path(path: Path) -> str:
     return os.path.relpath(path, Path.cwd())
 
 
-def protocol_label(episode_length: int | None) -> str:
-    """``"100-step episodes"``, or ``"episode length unknown"`` for None."""
-    return f"{episode_length}-step episodes" if episode_length else "episode length unknown"
+# RWARE's two protocols by episode length: the paper's (EPyMARL's gymma default time limit) and the
+# standard one (rware's default, the EPyMARL benchmark's).
+RWARE_PROTOCOLS = {100: "paper protocol", 500: "standard protocol"}
+
+
+def protocol_label(episode_length: int | None, family: str | None = None) -> str:
+    """``"paper protocol (100-step episodes)"`` / ``"standard protocol (500-step episodes)"`` for
+    RWARE, ``"25-step episodes"`` for other lengths and families, ``"episode length unknown"`` for None."""
+    if not episode_length:
+        return "episode length unknown"
+    name = RWARE_PROTOCOLS.get(episode_length) if family == "rware" else None
+    return f"{name} ({episode_length}-step episodes)" if name else f"{episode_length}-step episodes"
 
 
 def find_run_dirs(dirs: Iterable[str | os.PathLike]) -> list[Path]:
@@ -135,10 +147,10 @@ def load_run(path: Path) -> Run:
         raise ValueError("config.yaml is not a mapping")
     task = _required(config, "env.task")
     rows = _read_metrics(path / "metrics.csv")
-    evals = {}  # frames -> (team return, agent return); a repeated frame count keeps its last row
+    evals = {}  # frames -> (team return, agent return, sampled team return); a repeated frame count keeps its last row
     for row in rows:
         if row.get(EVAL_KEY) is not None:
-            evals[int(row["frames"])] = (row[EVAL_KEY], row.get("eval/agent_return"))
+            evals[int(row["frames"])] = (row[EVAL_KEY], row.get("eval/agent_return"), row.get(SAMPLED_KEY))
     if not evals:
         raise ValueError(f"no evaluation rows ({EVAL_KEY} is empty in every row of metrics.csv)")
     final_frames = next(int(row["frames"]) for row in reversed(rows) if row.get(EVAL_KEY) is not None)
@@ -157,10 +169,11 @@ def load_run(path: Path) -> Run:
         total_frames=None if total_frames is None else int(total_frames),
         final_return=evals[final_frames][0],
         final_agent_return=evals[final_frames][1],
+        final_sampled_return=evals[final_frames][2],
         final_frames=final_frames,
         last_frames=int(max(row["frames"] for row in rows)),
         wall_time=wall_times[-1] if wall_times else None,
-        curve=tuple((frames, value) for frames, (value, _) in sorted(evals.items())),
+        curve=tuple((frames, value) for frames, (value, *_) in sorted(evals.items())),
     )
 
 

@@ -65,14 +65,16 @@ class EpisodeTracker:
 
 @torch.no_grad()
 def evaluate_greedy(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
-                    prefix: str = "eval") -> dict[str, float]:
-    """Run ``env.batch_size[0]`` episodes of at most ``max_steps`` with the deterministic policy.
+                    prefix: str = "eval", sampled: bool = False) -> dict[str, float]:
+    """Run ``env.batch_size[0]`` episodes of at most ``max_steps`` with the deterministic policy
+    (``sampled=True``: with actions sampled from the policy's distribution instead).
 
     Returns ``<prefix>/team_return`` (mean over episodes; ``_std`` its spread), ``agent_return``
     (team / n_agents) and the mean of every statistic per episode. Only each environment's first
     episode counts (an early end must not start a second one that is cut short).
     """
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
+    exploration = ExplorationType.RANDOM if sampled else ExplorationType.DETERMINISTIC
+    with set_exploration_type(exploration):
         rollout = env.rollout(max_steps, policy, break_when_any_done=False)
     done = rollout.get(("next", "done"))[..., 0]
     first_episode = ((done.long().cumsum(1) - done.long()) == 0).float()  # [B, T]

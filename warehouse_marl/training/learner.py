@@ -43,7 +43,7 @@ class Learner:
             capacity = total_frames + algo.frames_per_batch
         if parts.sequence_replay is not None:
             self.buffer = SequenceReplay(max(capacity // algo.num_envs, parts.sequence_replay[0]),
-                                         algo.num_envs, compact)
+                                         algo.num_envs, compact, aligned=algo.window_starts == "episode")
         elif parts.off_policy:
             self.buffer = make_replay_buffer(capacity, algo.batch_size)
 
@@ -90,6 +90,11 @@ class Learner:
         with torch.no_grad():
             loss.value_estimator(batch, params=loss.critic_network_params,
                                  target_params=loss.target_critic_network_params)
+            # A running advantage normaliser (algo.advantage_scaling) learns from every batch's targets
+            # here: the loss only updates it when it computes advantages itself, which it does not.
+            advantage_norm = getattr(loss, "advantage_norm", None)
+            if advantage_norm is not None:
+                advantage_norm.update(batch.get(loss.tensor_keys.value_target))
         flat = batch.reshape(-1)
         size = min(self.algo.minibatch_size, flat.shape[0])
         sums: dict[str, float] = defaultdict(float)

@@ -114,14 +114,15 @@ class RunMetrics:
 
 
 def plot_learning_curve(metrics_csv: Path, png: Path, title: str = "") -> Path | None:
-    """Team return (training episodes and greedy evaluation) against frames."""
+    """Team return (training episodes, greedy and, where logged, sampled evaluation) against frames."""
     # A Figure without pyplot: no display needed, and the caller's backend (a notebook's inline one) is left alone.
     from matplotlib.figure import Figure
 
     rows = MetricsTable(metrics_csv).rows
     fig = Figure(figsize=(6, 4))
     ax = fig.subplots()
-    for key, label in (("train/team_return", "training episodes"), ("eval/team_return", "greedy evaluation")):
+    for key, label in (("train/team_return", "training episodes"), ("eval/team_return", "greedy evaluation"),
+                       ("eval_sampled/team_return", "sampled evaluation")):
         points = [(row["frames"], row[key]) for row in rows if key in row]
         if points:
             frames, values = zip(*points)

@@ -122,6 +122,9 @@ class ValueDecompositionSettings(OffPolicySettings):
     burn_in: int = 0  # leading steps that only warm the hidden state up
     stored_hidden: bool = True  # start from the hidden state stored at collection (else zeros)
     td_lambda: float = 0.0  # 0: TD(0) targets; in (0, 1]: TD(lambda) along the sequence
+    # "anywhere": windows start at any stored step; "episode": only at an episode start or a multiple
+    # of seq_len after one (windows tile episodes, as EPyMARL's whole-episode batches; no padding).
+    window_starts: str = "anywhere"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -132,6 +135,7 @@ class ValueDecompositionSettings(OffPolicySettings):
         if not 0 <= self.td_lambda <= 1:
             raise ValueError(f"algo.td_lambda must be in [0, 1], got {self.td_lambda}")
         _choice("algo", "hypernet_layers", self.hypernet_layers, {1, 2})
+        _choice("algo", "window_starts", self.window_starts, {"anywhere", "episode"})
         if not 0 <= self.eps_end <= self.eps_start <= 1:
             raise ValueError(f"need 0 <= algo.eps_end <= algo.eps_start <= 1, got {self.eps_end}, {self.eps_start}")
 
@@ -164,11 +168,17 @@ class PPOSettings(AlgoSettings):
     entropy_coef: float = 0.01
     critic_coef: float = 1.0
     gae_lambda: float = 0.95
-    normalize_advantage: bool = True
+    # How advantages are scaled before the clipped objective (see algorithms/ppo.py):
+    # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage);
+    # "running": divided by the running std of all value targets seen so far;
+    # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3);
+    # "none": used as computed.
+    advantage_scaling: str = "minibatch"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _choice("algo", "name", self.name, {"ippo", "mappo"})
+        _choice("algo", "advantage_scaling", self.advantage_scaling, {"minibatch", "running", "percentile", "none"})
         _positive("algo", epochs=self.epochs, minibatch_size=self.minibatch_size, clip_epsilon=self.clip_epsilon)
 
 
@@ -208,6 +218,8 @@ class TrainSettings:
     log_interval: int = 256_000  # frames between log rows
     eval_interval: int = 1_024_000  # frames between greedy evaluations
     eval_episodes: int = 32
+    # also evaluate a stochastic policy (PPO, SAC) with sampled actions, logged as eval_sampled/...
+    eval_sampled: bool = True
     checkpoint_interval: int = 2_048_000  # frames between checkpoints
     keep_checkpoints: int = 3  # periodic checkpoints kept besides last.pt
     progress_bar: bool = True

@@ -241,7 +241,13 @@ class Trainer:
 
     # ------------------------------------------------------------------ evaluation
     def evaluate(self) -> dict[str, float]:
-        return evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.env_info, self.episode_length, self.stats)
+        """Greedy evaluation (``eval/…``); for a stochastic policy also with sampled actions (``eval_sampled/…``)."""
+        results = evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.env_info, self.episode_length,
+                                  self.stats)
+        if self.parts.stochastic_policy and self.config.train.eval_sampled:
+            results.update(evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.env_info,
+                                           self.episode_length, self.stats, prefix="eval_sampled", sampled=True))
+        return results
 
     def write_gif(self, path: Path) -> Path:
         env = make_env(self.config, self.family, 1, seed=self.config.seed + 20_000,
