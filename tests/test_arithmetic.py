@@ -26,13 +26,13 @@ from tensordict import TensorDict
 from warehouse_marl.algorithms import EnvInfo, build_algorithm
 from warehouse_marl.algorithms.value_decomposition import FrameEGreedy, epsilon_at
 from warehouse_marl.training import Trainer, register_schemas, to_settings
-from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.config import (
     ModelSettings,
     PPOSettings,
     SACSettings,
     ValueDecompositionSettings,
 )
+from warehouse_marl.training.learner import Learner
 
 register_schemas()
 

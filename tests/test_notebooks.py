@@ -10,10 +10,10 @@ machine that ran them, and small.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import pytest
+from machine_paths import MACHINE_PATH
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
@@ -21,8 +21,6 @@ nbclient = pytest.importorskip("nbclient")
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 NAMES = sorted(path.stem for path in NOTEBOOKS.glob("*.ipynb"))
 MAX_BYTES = 1_000_000
-# Paths that would tie a stored output to one machine: a home or temporary directory, a checkout.
-MACHINE_PATH = re.compile(r"(/home/|/root/|/tmp/|/var/folders/|/private/var/|/work/|[A-Za-z]:\\\\Users\\\\)")
 
 
 def test_the_walkthroughs_are_there():

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import csv
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -13,6 +12,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_module
+from machine_paths import MACHINE_PATH
 from omegaconf import OmegaConf
 
 import warehouse_marl.train  # noqa: F401  (registers the resolvers and schemas)
@@ -291,12 +291,11 @@ def test_export_copies_only_small_machine_independent_files(tmp_path):
 
 
 def test_committed_results_name_no_path_of_the_machine_that_made_them():
-    pattern = re.compile(r"(/work/|/home/|/tmp/|/root/|/Users/)")
     offending = []
     for path in RESULTS.rglob("*"):
         if path.is_file() and path.suffix in (".yaml", ".csv", ".json", ".md", ".txt"):
             for number, line in enumerate(path.read_text(errors="replace").splitlines(), start=1):
-                if pattern.search(line) or ABSOLUTE_PATH.search(line):
+                if MACHINE_PATH.search(line) or ABSOLUTE_PATH.search(line):
                     offending.append(f"{path.relative_to(ROOT)}:{number}: {line.strip()[:80]}")
     assert not offending, "absolute paths in results/:\n" + "\n".join(offending[:20])
     assert not list(RESULTS.rglob("*.pt")), "checkpoints in results/"
