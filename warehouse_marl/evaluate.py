@@ -1,4 +1,5 @@
-"""``warehouse-marl-eval checkpoint=PATH``: evaluate a saved policy greedily and write a GIF.
+"""``warehouse-marl-eval checkpoint=PATH``: evaluate a saved policy greedily (PPO and SAC actors
+also with sampled actions, ``eval_sampled/…``) and write a GIF.
 
     warehouse-marl-eval checkpoint=outputs/<run>/checkpoints/last.pt
     warehouse-marl-eval checkpoint=outputs/<run> episodes=100 gif=best.gif device=cpu
@@ -37,13 +38,11 @@ def parse_arguments(arguments: list[str]) -> dict[str, str]:
 def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | None = "", device: str | None = None,
                         seed: int = 12345) -> dict[str, float]:
     """Rebuild the run's policy from ``checkpoint`` and evaluate it on fresh warehouses."""
-    from warehouse_marl.algorithms import build_algorithm
-    from warehouse_marl.envs.seam import FAMILIES, make_family
-    from warehouse_marl.envs.spec_info import EnvInfo
+    from warehouse_marl.envs.seam import FAMILIES
     from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
     from warehouse_marl.training.config import TrainConfig, algo_schema_for
-    from warehouse_marl.training.episodes import evaluate_greedy, record_episode
-    from warehouse_marl.training.trainer import make_env
+    from warehouse_marl.training.episodes import evaluate_policy, record_episode
+    from warehouse_marl.training.trainer import assemble, make_env
 
     payload = load_checkpoint(checkpoint)
     saved = payload["config"]
@@ -59,10 +58,8 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
         raise CheckpointError(f"the configuration stored in {checkpoint} is not valid here: {error}") from None
     if device is not None:
         config.device = device
-    family = make_family(config.env)
-    base_env = make_env(config, family, episodes, seed=seed)
-    info = EnvInfo.from_env(base_env, team_reward=family.team_reward)
-    parts = build_algorithm(config.algo.name, info, config.algo, config.model)
+    assembly = assemble(config, episodes, seed=seed)
+    family, info, parts = assembly.family, assembly.env_info, assembly.parts
     env = make_env(config, family, episodes, seed=seed, transforms=parts.env_transforms)
     try:
         if parts.loss is not None:  # algo=random has no weights
@@ -71,8 +68,7 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
         raise CheckpointError(f"the weights in {checkpoint} do not fit the {config.algo.name} networks: "
                               f"{str(error).splitlines()[0]}") from None
     length = family.episode_length()
-    stats = family.present_stats(base_env)
-    results = evaluate_greedy(parts.greedy_policy, env, info, length, stats)
+    results = evaluate_policy(parts, env, info, length, assembly.stats)
     if gif is not None and gif.lower() != "none" and family.can_render:
         path = Path(gif) if gif else Path(config.run_dir) / "eval_episode.gif"
         one = make_env(config, family, 1, seed=seed + 1, transforms=parts.env_transforms)

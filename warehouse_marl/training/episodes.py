@@ -86,6 +86,18 @@ def evaluate_greedy(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: 
     return results
 
 
+def evaluate_policy(parts, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
+                    sampled: bool = True) -> dict[str, float]:
+    """:func:`evaluate_greedy` of ``parts.greedy_policy`` (``eval/…``) and, when ``parts`` says the
+    policy is stochastic (``AlgorithmParts.stochastic_policy``) and ``sampled``, the same policy with
+    sampled actions (``eval_sampled/…``) on the same env (reset again, so the same start states)."""
+    results = evaluate_greedy(parts.greedy_policy, env, info, max_steps, stats)
+    if sampled and parts.stochastic_policy:
+        results.update(evaluate_greedy(parts.greedy_policy, env, info, max_steps, stats, prefix="eval_sampled",
+                                       sampled=True))
+    return results
+
+
 @torch.no_grad()
 def record_episode(env: EnvBase, path: str | Path, render: Callable[[EnvBase], np.ndarray], policy=None,
                    max_steps: int = 500, fps: int = 10) -> Path:

@@ -7,6 +7,7 @@ Every algorithm runs through :class:`Trainer`; they differ only in the
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,12 +16,12 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, EnvBase, TransformedEnv
 
-from warehouse_marl.algorithms import NEEDS_STATE, build_algorithm
+from warehouse_marl.algorithms import NEEDS_STATE, AlgorithmParts, build_algorithm
 from warehouse_marl.envs.keys import MultiAgentKeys
 from warehouse_marl.envs.seam import EnvFamily, make_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo, find_group
 from warehouse_marl.training.checkpoint import CheckpointError, check_compatible, load_checkpoint, save_checkpoint
-from warehouse_marl.training.episodes import EpisodeTracker, evaluate_greedy, record_episode
+from warehouse_marl.training.episodes import EpisodeTracker, evaluate_policy, record_episode
 from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
 from warehouse_marl.training.replay import Compactor
@@ -38,6 +39,28 @@ def make_env(config: TrainConfig, family: EnvFamily, num_envs: int, seed: int, t
     if needs_state and config.env.state == "concat":
         made.insert(0, ConcatAgentObservations(MultiAgentKeys(find_group(env))))
     return TransformedEnv(env, Compose(*made)) if made else env
+
+
+@dataclass
+class PolicyAssembly:
+    """What the trainer and ``warehouse-marl-eval`` build the same way from one config: the env
+    family, an env of ``num_envs`` copies without the policy's transforms, what the algorithm reads
+    from its specs, the statistics it reports, and the algorithm's parts."""
+
+    family: EnvFamily
+    base_env: EnvBase
+    env_info: EnvInfo
+    stats: tuple[str, ...]
+    parts: AlgorithmParts
+
+
+def assemble(config: TrainConfig, num_envs: int, seed: int) -> PolicyAssembly:
+    """Family -> env -> EnvInfo (from the specs) -> the algorithm's parts, for ``config``."""
+    family = make_family(config.env)
+    base_env = make_env(config, family, num_envs, seed=seed)
+    env_info = EnvInfo.from_env(base_env, team_reward=family.team_reward)
+    parts = build_algorithm(config.algo.name, env_info, config.algo, config.model)
+    return PolicyAssembly(family, base_env, env_info, tuple(family.present_stats(base_env)), parts)
 
 
 def config_dict(config: TrainConfig) -> dict[str, Any]:
@@ -81,12 +104,10 @@ class Trainer:
         if config.threads is not None:
             torch.set_num_threads(config.threads)
         torch.manual_seed(config.seed)
-        self.family = make_family(config.env)
-        base_env = make_env(config, self.family, config.algo.num_envs, seed=config.seed)
-        self.env_info = EnvInfo.from_env(base_env, team_reward=self.family.team_reward)
-        self.stats = self.family.present_stats(base_env)
-        self.parts = build_algorithm(config.algo.name, self.env_info, config.algo, config.model)
-        self.base_env = base_env
+        assembly = assemble(config, config.algo.num_envs, seed=config.seed)
+        self.family, self.env_info, self.stats, self.parts = (assembly.family, assembly.env_info, assembly.stats,
+                                                              assembly.parts)
+        self.base_env = base_env = assembly.base_env
         transforms = self.parts.env_transforms()
         self.env = TransformedEnv(base_env, Compose(*transforms)) if transforms else base_env
         self.eval_env = make_env(config, self.family, config.train.eval_episodes, seed=config.seed + 10_000,
@@ -242,12 +263,8 @@ class Trainer:
     # ------------------------------------------------------------------ evaluation
     def evaluate(self) -> dict[str, float]:
         """Greedy evaluation (``eval/…``); for a stochastic policy also with sampled actions (``eval_sampled/…``)."""
-        results = evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.env_info, self.episode_length,
-                                  self.stats)
-        if self.parts.stochastic_policy and self.config.train.eval_sampled:
-            results.update(evaluate_greedy(self.parts.greedy_policy, self.eval_env, self.env_info,
-                                           self.episode_length, self.stats, prefix="eval_sampled", sampled=True))
-        return results
+        return evaluate_policy(self.parts, self.eval_env, self.env_info, self.episode_length, self.stats,
+                               sampled=self.config.train.eval_sampled)
 
     def write_gif(self, path: Path) -> Path:
         env = make_env(self.config, self.family, 1, seed=self.config.seed + 20_000,
