@@ -12,6 +12,7 @@ algo:
   minibatch_size: 3200
   entropy_coef: 0.003
   gae_lambda: 0.95
+  advantage_scaling: minibatch  # what the committed results (results/) were trained with
 train:
   total_frames: 998_400  # 78 x 12,800 = 780 x 1,280: within the paper's 1M
   log_interval: 25_600

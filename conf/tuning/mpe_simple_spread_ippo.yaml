@@ -9,6 +9,7 @@ algo:
   minibatch_size: 400
   entropy_coef: 0.01
   gae_lambda: 0.95
+  advantage_scaling: minibatch  # what the committed results (results/) were trained with
 train:
   total_frames: 200_000
   log_interval: 16_000

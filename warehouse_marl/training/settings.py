@@ -169,11 +169,13 @@ class PPOSettings(AlgoSettings):
     critic_coef: float = 1.0
     gae_lambda: float = 0.95
     # How advantages are scaled before the clipped objective (see algorithms/ppo.py):
-    # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage);
+    # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3): never
+    #   amplified, so a batch without reward cannot outweigh the entropy bonus (the default: on tiny-2ag
+    #   "minibatch" stalled at zero reward on 2 of 4 seeds, this on none; benchmarks/README.md);
     # "running": divided by the running std of all value targets seen so far;
-    # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3);
+    # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage);
     # "none": used as computed.
-    advantage_scaling: str = "minibatch"
+    advantage_scaling: str = "percentile"
 
     def __post_init__(self) -> None:
         super().__post_init__()
