@@ -23,24 +23,21 @@ array for ``Discrete``; for ``MultiDiscrete`` a tuple with one int8 mask per sub
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
 import numpy as np
 import torch
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, TensorSpec, Unbounded
 
+from warehouse_marl.envs.pettingzoo_base import RENDER_MODES, BatchedParallelEnv, check_single_copy
 from warehouse_marl.envs.rware.rware_env import RwareEnv
 from warehouse_marl.envs.rware.types import N_ACTIONS, Action, ObservationType
 
-RENDER_MODES = ("rgb_array",)
 
-
-class RwareParallelEnv(ParallelEnv):
+class RwareParallelEnv(BatchedParallelEnv):
     """PettingZoo ParallelEnv of one robotic warehouse.
 
     Args:
@@ -62,40 +59,20 @@ class RwareParallelEnv(ParallelEnv):
 
     def __init__(self, task: str | None = "tiny-2ag", seed: int | None = None, render_mode: str | None = None,
                  **overrides: Any):
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"Unsupported render_mode {render_mode!r}; valid choices: None, {list(RENDER_MODES)}")
-        if overrides.pop("num_envs", 1) != 1:
-            raise ValueError("RwareParallelEnv wraps exactly one warehouse (num_envs=1); use RwareEnv for batches")
-        self.render_mode = render_mode
-        self._env = RwareEnv(task, num_envs=1, seed=seed, **overrides)
-        config = self._env.config
-        self.possible_agents = [f"agent_{index}" for index in range(config.n_agents)]
-        self.agents: list[str] = []
-        self._agent_index = {agent: index for index, agent in enumerate(self.possible_agents)}
-        self._msg_bits = config.msg_bits
+        check_single_copy(render_mode, overrides, type(self).__name__, "RwareEnv")
+        super().__init__(RwareEnv(task, num_envs=1, seed=seed, **overrides), "agent", render_mode)
+        self._msg_bits = self._env.config.msg_bits
         self.observation_spaces = {agent: self._build_observation_space(index)
                                    for agent, index in self._agent_index.items()}
         self.action_spaces = {agent: self._build_action_space() for agent in self.possible_agents}
         if self._env.include_state:
             self.state_space = _gym_space(self._env.observation_spec["state"], batch_dims=1)
-        self._last: TensorDictBase | None = None
 
     # ------------------------------------------------------------------ spaces
     @property
     def torchrl_env(self) -> RwareEnv:
         """The wrapped single-warehouse :class:`RwareEnv` (``num_envs=1``)."""
         return self._env
-
-    def observation_space(self, agent: str) -> gymnasium.Space:
-        return self.observation_spaces[self._checked_agent(agent)]
-
-    def action_space(self, agent: str) -> gymnasium.Space:
-        return self.action_spaces[self._checked_agent(agent)]
-
-    def _checked_agent(self, agent: str) -> str:
-        if agent not in self._agent_index:
-            raise ValueError(f"Unknown agent {agent!r}; valid agents: {self.possible_agents}")
-        return agent
 
     def _build_observation_space(self, agent_index: int) -> gymnasium.Space:
         spec = self._env.observation_spec["agents", "observation"]
@@ -117,68 +94,6 @@ class RwareParallelEnv(ParallelEnv):
             return spaces.MultiDiscrete([N_ACTIONS] + [2] * self._msg_bits, dtype=np.int64)
         return spaces.Discrete(N_ACTIONS)
 
-    # ------------------------------------------------------------------ episode
-    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict[str, Any], dict[str, dict]]:
-        """Start an episode. ``seed`` reseeds the warehouse; ``options`` is accepted and ignored.
-
-        Returns:
-            ``(observations, infos)``, each keyed by every agent.
-        """
-        if seed is not None:
-            self._env.set_seed(seed)
-        self._last = self._env.reset()
-        self.agents = list(self.possible_agents)
-        return self._observations(self._last), self._infos(self._last)
-
-    def step(self, actions: dict[str, Any]):
-        """Act for every live agent at once.
-
-        Args:
-            actions: ``{agent: action}`` for exactly the agents in ``self.agents``; an action is an
-                integer 0..4, or ``[action, bit, ...]`` with message bits.
-
-        Returns:
-            ``(observations, rewards, terminations, truncations, infos)`` keyed by agent; rewards
-            are Python floats, flags Python bools. At the end of the episode ``self.agents``
-            becomes ``[]``.
-
-        Raises:
-            ValueError: missing or unknown agents, or invalid actions.
-            RuntimeError: no live agents (call ``reset()``).
-        """
-        action_tensor = self._action_tensor(actions)
-        inputs = TensorDict({"agents": TensorDict({"action": action_tensor}, batch_size=(1, len(self.possible_agents)))},
-                            batch_size=(1,))
-        self._last = self._env.step(inputs).get("next")
-        outputs = self._last
-        rewards = outputs.get(("agents", "reward"))[0, :, 0].tolist()
-        terminated = bool(outputs.get("terminated")[0, 0])
-        truncated = bool(outputs.get("truncated")[0, 0])
-        observations, infos = self._observations(outputs), self._infos(outputs)
-        agents = self.agents
-        if terminated or truncated:
-            self.agents = []
-        return (observations,
-                {agent: float(rewards[self._agent_index[agent]]) for agent in agents},
-                dict.fromkeys(agents, terminated),
-                dict.fromkeys(agents, truncated),
-                infos)
-
-    def _action_tensor(self, actions: Mapping[str, Any]) -> torch.Tensor:
-        """``[1, n]`` (or ``[1, n, 1 + msg_bits]``) int64 from ``{agent: action}``, checked."""
-        if not self.agents:
-            raise RuntimeError("step() needs live agents: call reset() to start an episode")
-        if not isinstance(actions, Mapping):
-            raise ValueError(f"actions must be a dict {{agent: action}} for agents {self.agents}, "
-                             f"got {type(actions).__name__}")
-        unknown = [agent for agent in actions if agent not in self.agents]
-        missing = [agent for agent in self.agents if agent not in actions]
-        if unknown or missing:
-            raise ValueError(f"actions must have exactly one entry per live agent: unknown {unknown}, missing "
-                             f"{missing}; valid agents: {self.agents}")
-        rows = [self._checked_action(agent, actions[agent]) for agent in self.possible_agents]
-        return torch.from_numpy(np.stack(rows))[None]
-
     def _checked_action(self, agent: str, action: Any) -> np.ndarray:
         value = np.asarray(action)
         expected_shape = (1 + self._msg_bits,) if self._msg_bits else ()
@@ -196,32 +111,19 @@ class RwareParallelEnv(ParallelEnv):
         return {agent: _select(per_agent, index) for agent, index in self._agent_index.items()}
 
     def _infos(self, outputs: TensorDictBase) -> dict[str, dict]:
+        if not self._msg_bits:
+            return super()._infos(outputs)
         mask = outputs.get(("agents", "action_mask"), None)
         if mask is None:
             return {agent: {} for agent in self.possible_agents}
+        # MultiDiscrete: one mask per sub-space; message bits are always free
         mask = mask[0].cpu().numpy().astype(np.int8)
-        if self._msg_bits:  # MultiDiscrete: one mask per sub-space; message bits are always free
-            free = tuple(np.ones(2, dtype=np.int8) for _ in range(self._msg_bits))
-            return {agent: {"action_mask": (mask[index].copy(), *free)} for agent, index in self._agent_index.items()}
-        return {agent: {"action_mask": mask[index]} for agent, index in self._agent_index.items()}
-
-    def render(self) -> np.ndarray | None:
-        """``[h, w, 3]`` uint8 of the warehouse with ``render_mode="rgb_array"``; else None."""
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() was called without a render_mode: pass render_mode='rgb_array'")
-            return None
-        return self._env.render(0)
+        free = tuple(np.ones(2, dtype=np.int8) for _ in range(self._msg_bits))
+        return {agent: {"action_mask": (mask[index].copy(), *free)} for agent, index in self._agent_index.items()}
 
     def state(self) -> np.ndarray:
         """The global state ``[6, H, W]`` uint8 (shelves, requests, agents, heading + 1, load, goals)."""
-        if not self._env.include_state:
-            raise NotImplementedError("state() needs include_state=True (the default)")
-        if self._last is None:
-            raise RuntimeError("state() needs an episode: call reset() first")
-        return self._last.get("state")[0].cpu().numpy().copy()
-
-    def close(self) -> None:
-        self._env.close()
+        return super().state()
 
 
 # ---------------------------------------------------------------------- helpers
