@@ -9,11 +9,13 @@ which stays meaningful on a shared machine where the process gets only part of a
     python benchmarks/continuous_throughput.py                  # full sweep (B = 1 ... 16384)
     python benchmarks/continuous_throughput.py --quick          # B in {1, 256, 4096}
     python benchmarks/continuous_throughput.py --threads 1 --robots 3
+    python benchmarks/continuous_throughput.py --processes 2 --robots 3 --modes compiled --min-steps 40
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import platform
 import time
 
@@ -22,24 +24,59 @@ import torch
 from warehouse_marl.envs.continuous import ContinuousWarehouseEnv
 
 
-def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps: int, budget_s: float):
-    """``(env-steps per wall second, env-steps per CPU second)`` over at least ``min_steps`` steps."""
-    env = ContinuousWarehouseEnv(num_envs=num_envs, n_robots=n_robots, seed=0, device=device,
+def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps: int, budget_s: float,
+            seed: int = 0, barrier=None, fixed_steps: int | None = None):
+    """``(env-steps per wall second, env-steps per CPU second)`` over at least ``min_steps`` steps
+    (exactly ``fixed_steps`` if given). With a ``barrier`` the timed loop starts when every process
+    of a ``--processes`` point has compiled, and the result is ``(env-steps, start, end, CPU s)``."""
+    env = ContinuousWarehouseEnv(num_envs=num_envs, n_robots=n_robots, seed=seed, device=device,
                                  compile_dynamics=compiled)
-    generator = torch.Generator(device=device).manual_seed(0)
+    generator = torch.Generator(device=device).manual_seed(seed)
     td = env.reset()
     for _ in range(3):  # warm-up (and compilation)
         td["agents", "action"] = torch.randint(0, 6, (num_envs, n_robots), generator=generator, device=device)
         _, td = env.step_and_maybe_reset(td)
     _sync(device)
+    if barrier is not None:
+        barrier.wait()
     steps, wall, cpu = 0, time.perf_counter(), time.process_time()
-    while steps < min_steps or (time.perf_counter() - wall < budget_s and steps < 20 * min_steps):
+    while (steps < fixed_steps if fixed_steps else
+           steps < min_steps or (time.perf_counter() - wall < budget_s and steps < 20 * min_steps)):
         td["agents", "action"] = torch.randint(0, 6, (num_envs, n_robots), generator=generator, device=device)
         _, td = env.step_and_maybe_reset(td)
         steps += 1
     _sync(device)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    end = time.perf_counter()
+    if barrier is not None:
+        return num_envs * steps, wall, end, time.process_time() - cpu
+    wall, cpu = end - wall, time.process_time() - cpu
     return num_envs * steps / wall, num_envs * steps / max(cpu, 1e-9)
+
+
+def _process_worker(point: tuple, threads: int, barrier, results) -> None:
+    num_envs, n_robots, compiled, device, steps, rank = point
+    torch.set_num_threads(threads)
+    results.put(measure(num_envs, n_robots, compiled, device, steps, 0.0, seed=rank, barrier=barrier,
+                        fixed_steps=steps))
+
+
+def measure_processes(processes: int, threads: int, num_envs: int, n_robots: int, compiled: bool, device: str,
+                      steps: int) -> tuple[float, float]:
+    """``processes`` independent envs (seeds 0, 1, ...) in their own processes with ``threads`` torch
+    threads each, timed together after all have compiled: ``(summed env-steps per wall second of
+    the overlap, env-steps per CPU second)``. How a multi-process collector would use the cores."""
+    context = multiprocessing.get_context("spawn")
+    barrier, results = context.Barrier(processes), context.Queue()
+    workers = [context.Process(target=_process_worker, args=((num_envs, n_robots, compiled, device, steps, rank),
+                                                            threads, barrier, results)) for rank in range(processes)]
+    for worker in workers:
+        worker.start()
+    outcomes = [results.get() for _ in workers]
+    for worker in workers:
+        worker.join()
+    total = sum(outcome[0] for outcome in outcomes)
+    span = max(outcome[2] for outcome in outcomes) - min(outcome[1] for outcome in outcomes)
+    return total / span, total / sum(outcome[3] for outcome in outcomes)
 
 
 def _sync(device: str) -> None:
@@ -57,7 +94,13 @@ def main() -> None:
     parser.add_argument("--modes", nargs="*", default=["eager", "compiled"], choices=["eager", "compiled"])
     parser.add_argument("--min-steps", type=int, default=10)
     parser.add_argument("--budget", type=float, default=3.0, help="seconds per point after min-steps")
+    parser.add_argument("--processes", type=int, default=1,
+                        help="independent envs in this many processes, timed together (each with --threads, "
+                             "default 1, torch threads and --min-steps steps); rates are summed")
     args = parser.parse_args()
+    if args.processes > 1:
+        _processes_table(args)
+        return
     if args.threads:
         torch.set_num_threads(args.threads)
     sizes = args.num_envs or ([1, 256, 4096] if args.quick else [1, 16, 256, 1024, 4096, 16384])
@@ -82,6 +125,22 @@ def main() -> None:
         best = max((row for row in rows if row[0] == n_robots), key=lambda row: row[4])
         print(f"best with {n_robots} robots: {best[4]:,.0f} env-steps per CPU-second (B={best[1]}, {best[2]}; "
               f"{best[3]:,.0f} per wall second), {1e9 / (best[4] * n_robots):.1f} CPU-ns per robot-step")
+
+
+def _processes_table(args) -> None:
+    threads = args.threads or 1
+    sizes = args.num_envs or [4096, 16384]
+    print(f"machine: {platform.processor() or platform.machine()}, {args.processes} processes x {threads} torch "
+          f"thread(s), torch {torch.__version__}, device {args.device}", flush=True)
+    print("\n| robots | num_envs per process | mode | processes | env-steps/s (wall, summed) | env-steps per CPU-second |")
+    print("|---|---|---|---|---|---|")
+    for n_robots in args.robots:
+        for num_envs in sizes:
+            for mode in args.modes:
+                wall_rate, cpu_rate = measure_processes(args.processes, threads, num_envs, n_robots, mode == "compiled",
+                                                        args.device, args.min_steps)
+                print(f"| {n_robots} | {num_envs} | {mode} | {args.processes} | {wall_rate:,.0f} | {cpu_rate:,.0f} |",
+                      flush=True)
 
 
 if __name__ == "__main__":
