@@ -319,15 +319,30 @@ def test_percentile_advantage_scaling_never_amplifies():
     assert float(loss.advantage_norm.scale()) == 1.0
 
 
-@pytest.mark.parametrize("scaling", ["minibatch", "none"])
-def test_minibatch_and_no_advantage_scaling_keep_no_running_statistics(scaling):
+@pytest.mark.parametrize("scaling", ["minibatch", "batch", "none"])
+def test_minibatch_batch_and_no_advantage_scaling_keep_no_running_statistics(scaling):
     loss = _gae_case(scaling)
     assert loss.advantage_norm is None and loss.normalize_advantage == (scaling == "minibatch")
 
 
+@pytest.mark.parametrize("rewarded", [True, False])
+def test_batch_advantage_scaling_standardises_only_a_batch_with_reward(rewarded):
+    info = EnvInfo(n_agents=2, n_actions=3, obs_shape=(1,), state_shape=None)
+    parts = build_algorithm("ippo", info, PPOSettings(name="ippo", advantage_scaling="batch"),
+                            ModelSettings(hidden=[1], critic_hidden=[1], agent_id=False))
+    advantage = torch.tensor([1.25, 2.5, 1.0, 2.0, -1.0, -2.0]).view(1, 3, 2, 1)
+    reward = torch.zeros(1, 3, 2, 1)
+    reward[0, 2, 1] = 2.0 if rewarded else 0.0
+    batch = TensorDict({"advantage": advantage.clone(), "next": {"agents": {"reward": reward}}}, batch_size=[1, 3])
+    parts.after_advantages(batch)
+    # mean 0.625; sample std sqrt(sum((a - 0.625)^2) / 5) = sqrt(15.46875 / 5)
+    expected = (advantage - 0.625) / math.sqrt(15.46875 / 5) if rewarded else advantage
+    torch.testing.assert_close(batch["advantage"], expected)
+
+
 def test_an_unknown_advantage_scaling_is_refused_naming_the_choices():
-    with pytest.raises(ValueError, match=r"algo.advantage_scaling='batch'.*\['minibatch', 'none', 'percentile', 'running'\]"):
-        PPOSettings(advantage_scaling="batch")
+    with pytest.raises(ValueError, match=r"algo.advantage_scaling='batches'.*\['batch', 'minibatch', 'none', 'percentile', 'running'\]"):
+        PPOSettings(advantage_scaling="batches")
 
 
 # ---------------------------------------------------------------------------------------------

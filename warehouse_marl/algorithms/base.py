@@ -44,6 +44,9 @@ class AlgorithmParts:
             ``InitTracker`` and a hidden-state primer for recurrent agents); fresh ones per env, since
             a transform adapts its specs to its env's batch size.
         unread_keys: entries of a collected batch the loss never reads; the replay does not store them.
+        after_advantages: on-policy only: called with the whole collected batch once the loss's value
+            estimator has written advantages and value targets, before the epochs (may rescale the
+            advantages in place, or update a running normaliser).
         stochastic_policy: the greedy policy is the mode of a distribution (PPO, SAC actors): the loop
             also evaluates it with sampled actions (``eval_sampled/…``), since a deterministic
             policy can deadlock where the sampled one it was trained as does not.
@@ -62,6 +65,7 @@ class AlgorithmParts:
     env_transforms: Callable[[], list] = field(default=lambda: [])
     unread_keys: tuple = ()
     stochastic_policy: bool = False
+    after_advantages: Callable[[TensorDictBase], None] | None = None
 
 
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]

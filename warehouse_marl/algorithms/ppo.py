@@ -12,6 +12,9 @@ the team reward.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torch.distributions import Categorical
 from torchrl.envs.utils import ExplorationType
@@ -47,19 +50,43 @@ def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = N
 
 
 def make_advantage_norm(scaling: str, device) -> ValueNorm | None:
-    """The TorchRL normaliser that scales advantages (``algo.advantage_scaling``), None for
-    ``minibatch`` (the loss standardises each minibatch itself) and ``none``.
+    """The TorchRL normaliser that scales advantages (``algo.advantage_scaling``): ``running`` and
+    ``percentile``; None for the others (``minibatch``: the loss standardises each minibatch itself;
+    ``batch``: :func:`advantage_scaler` standardises the batch; ``none``).
 
     Standardising every minibatch makes the advantages unit-sized whatever the batch holds: when a
     batch earns no reward they are the critic's noise blown up to the size of a real signal, which
     walks the policy away from the behaviour that found rewards (an IPPO stall on RWARE). The
-    running normalisers divide by statistics of every value target seen so far (the learner updates
-    them once per collected batch), so a batch without signal stays small next to the entropy bonus.
+    running normalisers divide by statistics of every value target seen so far (updated once per
+    collected batch), so a batch without signal stays small next to the entropy bonus.
     """
     if scaling == "running":
         return RunningValueNorm(shape=1, device=device)
     if scaling == "percentile":
         return PercentileValueNorm(shape=1, device=device)
+    return None
+
+
+def advantage_scaler(loss, scaling: str, reward_key) -> Callable[[TensorDictBase], None] | None:
+    """What the learner calls on each collected batch after GAE (``AlgorithmParts.after_advantages``).
+
+    ``running`` / ``percentile``: update the loss's normaliser from the batch's value targets (the
+    loss only updates it when it computes advantages itself, which the learner's flow does not).
+    ``batch``: standardise the advantages over the whole batch (all steps and agents) when the batch
+    holds any reward, and leave them as computed when it holds none: a batch without reward carries
+    no signal, and standardising it would turn the critic's noise into unit-sized advantages.
+    """
+    if scaling in ("running", "percentile"):
+        def update(batch: TensorDictBase) -> None:
+            loss.advantage_norm.update(batch.get(loss.tensor_keys.value_target))
+        return update
+    if scaling == "batch":
+        def standardise(batch: TensorDictBase) -> None:
+            if not bool(batch.get(("next",) + reward_key).ne(0).any()):
+                return
+            advantage = batch.get(loss.tensor_keys.advantage)
+            batch.set(loss.tensor_keys.advantage, (advantage - advantage.mean()) / advantage.std().clamp_min(1e-8))
+        return standardise
     return None
 
 
@@ -94,6 +121,7 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         loss_terms=("loss_objective", "loss_critic", "loss_entropy"),
         prepare=reward_step(env, algo.name, algo.reward),
         stochastic_policy=True,
+        after_advantages=advantage_scaler(loss, algo.advantage_scaling, keys.reward),
     )
 
 

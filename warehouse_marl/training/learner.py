@@ -90,11 +90,8 @@ class Learner:
         with torch.no_grad():
             loss.value_estimator(batch, params=loss.critic_network_params,
                                  target_params=loss.target_critic_network_params)
-            # A running advantage normaliser (algo.advantage_scaling) learns from every batch's targets
-            # here: the loss only updates it when it computes advantages itself, which it does not.
-            advantage_norm = getattr(loss, "advantage_norm", None)
-            if advantage_norm is not None:
-                advantage_norm.update(batch.get(loss.tensor_keys.value_target))
+            if self.parts.after_advantages is not None:  # e.g. PPO's advantage scaling (algo.advantage_scaling)
+                self.parts.after_advantages(batch)
         flat = batch.reshape(-1)
         size = min(self.algo.minibatch_size, flat.shape[0])
         sums: dict[str, float] = defaultdict(float)

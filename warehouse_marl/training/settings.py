@@ -173,6 +173,7 @@ class PPOSettings(AlgoSettings):
     #   amplified, so a batch without reward cannot outweigh the entropy bonus (the default: on tiny-2ag
     #   "minibatch" stalled at zero reward on 2 of 4 seeds, this on none; benchmarks/README.md);
     # "running": divided by the running std of all value targets seen so far;
+    # "batch": standardised over the whole collected batch, unless the batch holds no reward;
     # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage);
     # "none": used as computed.
     advantage_scaling: str = "percentile"
@@ -180,7 +181,7 @@ class PPOSettings(AlgoSettings):
     def __post_init__(self) -> None:
         super().__post_init__()
         _choice("algo", "name", self.name, {"ippo", "mappo"})
-        _choice("algo", "advantage_scaling", self.advantage_scaling, {"minibatch", "running", "percentile", "none"})
+        _choice("algo", "advantage_scaling", self.advantage_scaling, {"minibatch", "batch", "running", "percentile", "none"})
         _positive("algo", epochs=self.epochs, minibatch_size=self.minibatch_size, clip_epsilon=self.clip_epsilon)
 
 
