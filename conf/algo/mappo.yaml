@@ -11,4 +11,4 @@ minibatch_size: 6400
 clip_epsilon: 0.2
 entropy_coef: 0.01
 gae_lambda: 0.95
-advantage_scaling: percentile  # or running | minibatch | none (see benchmarks/README.md)
+advantage_scaling: batch  # or minibatch | running | percentile | none (see benchmarks/README.md)

@@ -168,15 +168,16 @@ class PPOSettings(AlgoSettings):
     entropy_coef: float = 0.01
     critic_coef: float = 1.0
     gae_lambda: float = 0.95
-    # How advantages are scaled before the clipped objective (see algorithms/ppo.py):
-    # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3): never
-    #   amplified, so a batch without reward cannot outweigh the entropy bonus (the default: on tiny-2ag
-    #   "minibatch" stalled at zero reward on 2 of 4 seeds, this on none; benchmarks/README.md);
+    # How advantages are scaled before the clipped objective (see algorithms/ppo.py), measured on
+    # tiny-2ag in benchmarks/README.md ("IPPO stalls and advantage scaling"):
+    # "batch" (default): standardised over the whole collected batch, unless the batch holds no reward;
+    # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage): stalled at zero
+    #   reward on 2 of 4 seeds, the critic's noise blown up to unit size in batches without reward;
     # "running": divided by the running std of all value targets seen so far;
-    # "batch": standardised over the whole collected batch, unless the batch holds no reward;
-    # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage);
+    # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3): never
+    #   amplified; learns slowly with RWARE's small returns;
     # "none": used as computed.
-    advantage_scaling: str = "percentile"
+    advantage_scaling: str = "batch"
 
     def __post_init__(self) -> None:
         super().__post_init__()
