@@ -7,7 +7,8 @@
 Both use TorchRL's ``MultiAgentGAE`` (per-agent rewards, team-level done flags broadcast to the
 agents: a truncated step bootstraps from its next observation's value, a terminated one does not)
 and, with an action mask, a ``MaskedCategorical`` actor. ``algo.reward=team`` trains every agent on
-the team reward.
+the team reward. ``algo.advantage_scaling`` chooses how advantages are scaled before the clipped
+objective (:func:`advantage_scaler`, :func:`make_advantage_norm`; default ``batch``).
 """
 
 from __future__ import annotations
