@@ -111,15 +111,13 @@ class RwareParallelEnv(BatchedParallelEnv):
         return {agent: _select(per_agent, index) for agent, index in self._agent_index.items()}
 
     def _infos(self, outputs: TensorDictBase) -> dict[str, dict]:
-        if not self._msg_bits:
-            return super()._infos(outputs)
-        mask = outputs.get(("agents", "action_mask"), None)
-        if mask is None:
-            return {agent: {} for agent in self.possible_agents}
-        # MultiDiscrete: one mask per sub-space; message bits are always free
-        mask = mask[0].cpu().numpy().astype(np.int8)
-        free = tuple(np.ones(2, dtype=np.int8) for _ in range(self._msg_bits))
-        return {agent: {"action_mask": (mask[index].copy(), *free)} for agent, index in self._agent_index.items()}
+        infos = super()._infos(outputs)
+        if self._msg_bits:  # MultiDiscrete: one mask per sub-space; message bits are always free
+            free = tuple(np.ones(2, dtype=np.int8) for _ in range(self._msg_bits))
+            for info in infos.values():
+                if "action_mask" in info:
+                    info["action_mask"] = (info["action_mask"], *free)
+        return infos
 
     def state(self) -> np.ndarray:
         """The global state ``[6, H, W]`` uint8 (shelves, requests, agents, heading + 1, load, goals)."""
