@@ -18,17 +18,36 @@ import argparse
 import multiprocessing
 import platform
 import time
+from typing import NamedTuple
 
 import torch
 
 from warehouse_marl.envs.continuous import ContinuousWarehouseEnv
 
 
+class Timing(NamedTuple):
+    """One timed loop: ``env_steps`` (num_envs x steps) between ``start`` and ``end``
+    (``time.perf_counter``), using ``cpu_s`` seconds of this process's CPU time."""
+
+    env_steps: int
+    start: float
+    end: float
+    cpu_s: float
+
+    @property
+    def wall_rate(self) -> float:
+        return self.env_steps / (self.end - self.start)
+
+    @property
+    def cpu_rate(self) -> float:
+        return self.env_steps / max(self.cpu_s, 1e-9)
+
+
 def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps: int, budget_s: float,
-            seed: int = 0, barrier=None, fixed_steps: int | None = None):
-    """``(env-steps per wall second, env-steps per CPU second)`` over at least ``min_steps`` steps
-    (exactly ``fixed_steps`` if given). With a ``barrier`` the timed loop starts when every process
-    of a ``--processes`` point has compiled, and the result is ``(env-steps, start, end, CPU s)``."""
+            seed: int = 0, barrier=None, fixed_steps: int | None = None) -> Timing:
+    """Time random-action steps: at least ``min_steps`` and then until ``budget_s`` (at most 20 x
+    ``min_steps``), or exactly ``fixed_steps``. With a ``barrier`` the timed loop starts when every
+    process of a ``--processes`` point has compiled."""
     env = ContinuousWarehouseEnv(num_envs=num_envs, n_robots=n_robots, seed=seed, device=device,
                                  compile_dynamics=compiled)
     generator = torch.Generator(device=device).manual_seed(seed)
@@ -39,44 +58,40 @@ def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps
     _sync(device)
     if barrier is not None:
         barrier.wait()
-    steps, wall, cpu = 0, time.perf_counter(), time.process_time()
+    steps, start, cpu = 0, time.perf_counter(), time.process_time()
     while (steps < fixed_steps if fixed_steps else
-           steps < min_steps or (time.perf_counter() - wall < budget_s and steps < 20 * min_steps)):
+           steps < min_steps or (time.perf_counter() - start < budget_s and steps < 20 * min_steps)):
         td["agents", "action"] = torch.randint(0, 6, (num_envs, n_robots), generator=generator, device=device)
         _, td = env.step_and_maybe_reset(td)
         steps += 1
     _sync(device)
-    end = time.perf_counter()
-    if barrier is not None:
-        return num_envs * steps, wall, end, time.process_time() - cpu
-    wall, cpu = end - wall, time.process_time() - cpu
-    return num_envs * steps / wall, num_envs * steps / max(cpu, 1e-9)
+    return Timing(num_envs * steps, start, time.perf_counter(), time.process_time() - cpu)
 
 
 def _process_worker(point: tuple, threads: int, barrier, results) -> None:
     num_envs, n_robots, compiled, device, steps, rank = point
     torch.set_num_threads(threads)
-    results.put(measure(num_envs, n_robots, compiled, device, steps, 0.0, seed=rank, barrier=barrier,
-                        fixed_steps=steps))
+    results.put(tuple(measure(num_envs, n_robots, compiled, device, steps, 0.0, seed=rank, barrier=barrier,
+                              fixed_steps=steps)))
 
 
 def measure_processes(processes: int, threads: int, num_envs: int, n_robots: int, compiled: bool, device: str,
-                      steps: int) -> tuple[float, float]:
+                      steps: int) -> Timing:
     """``processes`` independent envs (seeds 0, 1, ...) in their own processes with ``threads`` torch
-    threads each, timed together after all have compiled: ``(summed env-steps per wall second of
-    the overlap, env-steps per CPU second)``. How a multi-process collector would use the cores."""
+    threads each, timed together after all have compiled: one :class:`Timing` with the summed
+    env-steps and CPU time over the span from the first start to the last end. How a multi-process
+    collector would use the cores."""
     context = multiprocessing.get_context("spawn")
     barrier, results = context.Barrier(processes), context.Queue()
     workers = [context.Process(target=_process_worker, args=((num_envs, n_robots, compiled, device, steps, rank),
                                                             threads, barrier, results)) for rank in range(processes)]
     for worker in workers:
         worker.start()
-    outcomes = [results.get() for _ in workers]
+    timings = [Timing(*results.get()) for _ in workers]
     for worker in workers:
         worker.join()
-    total = sum(outcome[0] for outcome in outcomes)
-    span = max(outcome[2] for outcome in outcomes) - min(outcome[1] for outcome in outcomes)
-    return total / span, total / sum(outcome[3] for outcome in outcomes)
+    return Timing(sum(t.env_steps for t in timings), min(t.start for t in timings), max(t.end for t in timings),
+                  sum(t.cpu_s for t in timings))
 
 
 def _sync(device: str) -> None:
@@ -110,8 +125,8 @@ def main() -> None:
     for n_robots in args.robots:
         for num_envs in sizes:
             for mode in args.modes:
-                wall_rate, cpu_rate = measure(num_envs, n_robots, mode == "compiled", args.device, args.min_steps,
-                                              args.budget)
+                timing = measure(num_envs, n_robots, mode == "compiled", args.device, args.min_steps, args.budget)
+                wall_rate, cpu_rate = timing.wall_rate, timing.cpu_rate
                 rows.append((n_robots, num_envs, mode, wall_rate, cpu_rate))
                 print(f"robots={n_robots:3d} B={num_envs:6d} {mode:8s} {wall_rate:12,.0f} env-steps/s "
                       f"{cpu_rate:12,.0f} per CPU-s  {1e9 / (cpu_rate * n_robots):9.1f} CPU-ns per robot-step",
@@ -121,10 +136,16 @@ def main() -> None:
     for n_robots, num_envs, mode, wall_rate, cpu_rate in rows:
         print(f"| {n_robots} | {num_envs} | {mode} | {wall_rate:,.0f} | {cpu_rate:,.0f} | "
               f"{1e9 / (cpu_rate * n_robots):,.1f} |")
+    cost = {}
     for n_robots in args.robots:
         best = max((row for row in rows if row[0] == n_robots), key=lambda row: row[4])
+        cost[n_robots] = 1e9 / (best[4] * n_robots)
         print(f"best with {n_robots} robots: {best[4]:,.0f} env-steps per CPU-second (B={best[1]}, {best[2]}; "
-              f"{best[3]:,.0f} per wall second), {1e9 / (best[4] * n_robots):.1f} CPU-ns per robot-step")
+              f"{best[3]:,.0f} per wall second), {cost[n_robots]:.1f} CPU-ns per robot-step")
+    if len(cost) > 1:
+        fewest, most = min(cost), max(cost)
+        print(f"per-robot-step cost at {most} robots / at {fewest} robots (best points): "
+              f"{cost[most] / cost[fewest]:.2f}x (target <= 2x)")
 
 
 def _processes_table(args) -> None:
@@ -132,15 +153,16 @@ def _processes_table(args) -> None:
     sizes = args.num_envs or [4096, 16384]
     print(f"machine: {platform.processor() or platform.machine()}, {args.processes} processes x {threads} torch "
           f"thread(s), torch {torch.__version__}, device {args.device}", flush=True)
-    print("\n| robots | num_envs per process | mode | processes | env-steps/s (wall, summed) | env-steps per CPU-second |")
-    print("|---|---|---|---|---|---|")
+    print("\n| robots | num_envs per process | mode | processes | env-steps/s (wall, summed) | env-steps per CPU-second "
+          "| CPU-ns per robot-step |")
+    print("|---|---|---|---|---|---|---|")
     for n_robots in args.robots:
         for num_envs in sizes:
             for mode in args.modes:
-                wall_rate, cpu_rate = measure_processes(args.processes, threads, num_envs, n_robots, mode == "compiled",
-                                                        args.device, args.min_steps)
-                print(f"| {n_robots} | {num_envs} | {mode} | {args.processes} | {wall_rate:,.0f} | {cpu_rate:,.0f} |",
-                      flush=True)
+                timing = measure_processes(args.processes, threads, num_envs, n_robots, mode == "compiled",
+                                           args.device, args.min_steps)
+                print(f"| {n_robots} | {num_envs} | {mode} | {args.processes} | {timing.wall_rate:,.0f} | "
+                      f"{timing.cpu_rate:,.0f} | {1e9 / (timing.cpu_rate * n_robots):,.0f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -209,6 +209,55 @@ def test_lidar_distance_to_a_wall_matches_the_analytic_value():
     assert (codes[0], codes[27], codes[9], codes[18], codes[32]) == (1, 1, 2, 0, 3)  # wall, wall, shelf, nothing, robot
 
 
+def brute_force_robot_hits(robot_pos: torch.Tensor, robot_heading: torch.Tensor, radius: float,
+                           n_rays: int) -> torch.Tensor:
+    """Every ray against every other disc in float64: ``[B, n, K]`` nearest hit distance (inf if none)."""
+    pos, heading = robot_pos.double(), robot_heading.double()
+    angle = heading.unsqueeze(-1) + torch.arange(n_rays, dtype=torch.float64) * (2 * math.pi / n_rays)
+    direction = torch.stack([angle.cos(), angle.sin()], -1)  # [B, i, K, 2]
+    relative = pos.unsqueeze(1) - pos.unsqueeze(2)  # [B, i, j, 2]
+    along = torch.einsum("bikc,bijc->bijk", direction, relative)
+    across_sq = relative.square().sum(-1, keepdim=True) - along.square()
+    chord_sq = radius ** 2 - across_sq
+    others = ~torch.eye(pos.shape[1], dtype=torch.bool).view(1, pos.shape[1], pos.shape[1], 1)
+    meet = torch.where((chord_sq >= 0) & (along > 0) & others, along - chord_sq.clamp(min=0).sqrt(), math.inf)
+    return meet.amin(2)
+
+
+@pytest.mark.parametrize("n_robots,n_rays", [(16, 36), (6, 8), (6, 90)])
+def test_lidar_sees_robots_as_every_ray_against_every_disc(n_robots, n_rays):
+    """The windowed robot test (only the rays around each pair's bearing) finds every hit a brute-force
+    float64 test of every ray against every disc finds, at the same distance, in crowded random play
+    and with robots touching (the widest a disc can appear)."""
+    from warehouse_marl.envs.continuous.lidar import robot_hits
+    env = ContinuousWarehouseEnv(num_envs=32, seed=3, n_robots=n_robots, n_rays=n_rays,
+                                 shelf_columns=2, shelf_rows=1)
+    radius = env.config.robot_radius
+    states = [after for *_, after in random_play(env, 25, seed=1)]
+    pos = torch.cat([state["robot_pos"] for state in states])
+    heading = torch.cat([state["robot_heading"] for state in states])
+    # Touching pairs: robot 1 put against robot 0 at every angle (other robots moved out of the way
+    # would not matter: only pair distances count here).
+    around = torch.linspace(0, 2 * math.pi, 64 + 1)[:-1]
+    touching_pos = pos[:64].clone()  # 64 of the 800 random-play states
+    touching_pos[:, 1] = touching_pos[:, 0] + 2 * radius * torch.stack([around.cos(), around.sin()], -1)
+    apart = (touching_pos[:, 1:2] - touching_pos[:, 2:]).norm(dim=-1).amin(-1)
+    touching_pos, touching_heading = touching_pos[apart >= 2 * radius], heading[:64][apart >= 2 * radius]
+    pos, heading = torch.cat([pos, touching_pos]), torch.cat([heading, touching_heading])
+
+    got = robot_hits(pos, heading, radius, n_rays).double()
+    want = brute_force_robot_hits(pos, heading, radius, n_rays)
+    assert torch.isfinite(want).sum() > 100  # the case is crowded enough to matter
+    # A grazing ray may round either way in float32: disagreement is allowed only where a disc 1 mm
+    # larger or smaller would change the answer.
+    grazing = (torch.isfinite(brute_force_robot_hits(pos, heading, radius + 1e-3, n_rays))
+               != torch.isfinite(brute_force_robot_hits(pos, heading, radius - 1e-3, n_rays)))
+    differ = (torch.isfinite(got) != torch.isfinite(want)) & ~grazing
+    assert not differ.any(), f"{int(differ.sum())} rays disagree on whether they meet a robot"
+    both = torch.isfinite(got) & torch.isfinite(want) & ~grazing
+    torch.testing.assert_close(got[both], want[both], atol=1e-4, rtol=0)
+
+
 # ---------------------------------------------------------------------------- no farming
 def test_pickup_drop_cycles_earn_nothing():
     """Pick up and drop the same package over and over, and walk a closed loop: exactly zero return

@@ -73,16 +73,9 @@ def cast(layout: Layout, robot_pos: torch.Tensor, robot_heading: torch.Tensor, f
             hit = torch.where(shelf < distance, HIT_SHELF, hit)
         distance = torch.minimum(distance, shelf)
 
-    # Other robots: ray-disc intersection ([B, i, j, K]: robot j's disc on robot i's rays).
-    n = robot_pos.shape[1]
-    if n > 1:
-        relative = (robot_pos.unsqueeze(1) - robot_pos.unsqueeze(2)).unsqueeze(-1)  # [B, i, j, 2, 1]
-        rx, ry = relative[..., 0, :], relative[..., 1, :]  # [B, i, j, 1]
-        along = rx * dx.unsqueeze(2) + ry * dy.unsqueeze(2)  # [B, i, j, K]
-        chord_sq = along.square() - (rx.square() + ry.square() - radius * radius)
-        self_pair = torch.eye(n, dtype=torch.bool, device=robot_pos.device).view(1, n, n, 1)
-        visible = (chord_sq >= 0) & (along > 0) & ~self_pair
-        robots = torch.where(visible, along - chord_sq.clamp(min=0).sqrt(), math.inf).amin(2)
+    # Other robots: each pair is tested only on the few rays around its bearing (see robot_hits).
+    if robot_pos.shape[1] > 1:
+        robots = robot_hits(robot_pos, robot_heading, radius, fan.shape[1])
         if hits:
             hit = torch.where(robots < distance, HIT_ROBOT, hit)
         distance = torch.minimum(distance, robots)
@@ -90,3 +83,53 @@ def cast(layout: Layout, robot_pos: torch.Tensor, robot_heading: torch.Tensor, f
     if hits:
         hit = torch.where(distance > max_range, HIT_NOTHING, hit)
     return distance.clamp(max=max_range), hit
+
+
+def pair_window(n_rays: int, min_separation_radii: float = 2.0) -> int:
+    """Half-width ``M`` of the ray window around a pair's bearing that can meet the other disc.
+
+    A disc of radius r whose centre is d away spans ``asin(r / d)`` either side of its bearing; robots
+    never overlap (d >= 2r, the dynamics and ``set_state`` see to it), so at most ``asin(1/2)`` = 30 deg.
+    The bearing lies within half a ray spacing of its nearest ray, so rays ``-M .. M`` around that one
+    cover every ray that can hit (M = 3 for 36 rays). A small tolerance on d keeps the bound safe for
+    touching robots.
+    """
+    spacing = 2 * math.pi / n_rays
+    widest = math.asin(min(1.0, 1.0 / (min_separation_radii * (1 - 1e-3))))
+    return int(math.floor(widest / spacing + 0.5))
+
+
+def robot_hits(robot_pos: torch.Tensor, robot_heading: torch.Tensor, radius: float, n_rays: int) -> torch.Tensor:
+    """``[B, n, K]`` distance along each ray to the nearest other robot's disc (inf where none).
+
+    Why not test every ray against every disc (``[B, n, n, K]``, 36 tests per pair): a disc can only
+    meet the ``2M + 1`` rays around its bearing (:func:`pair_window`, 7 of 36), so each pair is solved
+    in its own frame on those rays and the hits are scattered onto the ray index with a running
+    minimum. Per pair: the distance ``d`` and bearing once; per windowed ray at angle ``phi`` from the
+    bearing, the ray meets the disc where ``d cos(phi) - sqrt(r^2 - (d sin(phi))^2)`` is real and
+    positive. Besides doing 5x fewer tests this form is the more accurate one in float32: the
+    textbook ``along^2 - (d^2 - r^2)`` cancels catastrophically for distant robots and can flip a
+    grazing ray. Measured (one thread, compiled, 16 robots, B=4,096): 5,362 -> 2,466 CPU-ns per robot
+    for the whole cast (``benchmarks/continuous_throughput.py``).
+    """
+    spacing = 2 * math.pi / n_rays
+    half = pair_window(n_rays)
+    relative = robot_pos.unsqueeze(1) - robot_pos.unsqueeze(2)  # [B, i, j, 2]: robot j seen from robot i
+    rx, ry = relative[..., 0], relative[..., 1]
+    bearing = torch.atan2(ry, rx) - robot_heading.unsqueeze(-1)  # [B, i, j] relative to i's heading
+    nearest_ray = torch.round(bearing / spacing)
+    offset = bearing - nearest_ray * spacing  # [-spacing/2, spacing/2]
+    window = torch.arange(-half, half + 1, device=robot_pos.device)  # [W]
+    window_angle = window.to(robot_pos.dtype) * spacing
+    cos_off, sin_off = offset.cos().unsqueeze(-1), offset.sin().unsqueeze(-1)  # [B, i, j, 1]
+    # phi = window_angle - offset: the windowed ray's angle from the bearing (angle subtraction).
+    cos_phi = window_angle.cos() * cos_off + window_angle.sin() * sin_off  # [B, i, j, W]
+    sin_phi = window_angle.sin() * cos_off - window_angle.cos() * sin_off
+    apart = (rx.square() + ry.square()).sqrt().unsqueeze(-1)  # [B, i, j, 1]; 0 for i == j
+    along = apart * cos_phi
+    chord_sq = radius * radius - (apart * sin_phi).square()
+    # i == j has apart == 0, so along == 0 fails `along > 0`: a robot never sees itself.
+    meet = torch.where((chord_sq >= 0) & (along > 0), along - chord_sq.clamp(min=0).sqrt(), math.inf)
+    ray = ((nearest_ray.long().unsqueeze(-1) + window) % n_rays).flatten(2)  # [B, i, j * W]
+    nearest = torch.full(robot_heading.shape + (n_rays,), math.inf, dtype=robot_pos.dtype, device=robot_pos.device)
+    return nearest.scatter_reduce(2, ray, meet.flatten(2), "amin", include_self=True)
