@@ -30,6 +30,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.arguments import batch_size
 from warehouse_marl.envs.continuous import dynamics
 from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig, make_config
 from warehouse_marl.envs.continuous.layout import make_layout
@@ -70,9 +71,7 @@ class ContinuousWarehouseEnv(EnvBase):
                  seed: int | None = None, include_state: bool = True, action_mask: bool = False,
                  compile_dynamics: bool = False, **overrides: Any):
         config = make_config(task, **overrides)
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        super().__init__(device=device, batch_size=batch_size(num_envs))
         self.task = task or "default"
         self.config: ContinuousWarehouseConfig = config
         self.num_envs, self.n_agents = num_envs, config.n_robots

@@ -33,6 +33,8 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.arguments import batch_size
+
 COOPERATIVE_TASKS = ("simple_spread", "simple_reference", "simple")  # one team, agents of one kind
 
 
@@ -101,9 +103,7 @@ class MpeEnv(EnvBase):
 
     def __init__(self, task: str = "simple_spread", *, num_envs: int = 1, seed: int = 0, device: str = "cpu",
                  return_state: bool = True, **parameters: Any):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        super().__init__(device=device, batch_size=batch_size(num_envs))
         self.task, self.num_envs, self.return_state = task, num_envs, return_state
         self.envs = [make_parallel_env(task, render_mode="rgb_array", **parameters) for _ in range(num_envs)]
         self.agent_names = list(self.envs[0].possible_agents)

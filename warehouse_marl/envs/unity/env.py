@@ -48,6 +48,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.arguments import positive_int
+
 logger = logging.getLogger(__name__)
 
 GROUP = "agents"
@@ -340,10 +342,6 @@ class UnityWarehouseEnv(EnvBase):
 
 def _check_arguments(*, file_name, num_envs, worker_id, base_port, time_scale, timeout_wait, max_steps,
                      reward_signal) -> None:
-    def positive_int(name, value):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be a positive integer, got {value!r}")
-
     positive_int("num_envs", num_envs)
     positive_int("max_steps", max_steps)
     positive_int("timeout_wait", timeout_wait)
