@@ -64,16 +64,15 @@ class EpisodeTracker:
 
 
 @torch.no_grad()
-def evaluate_greedy(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
-                    prefix: str = "eval", sampled: bool = False) -> dict[str, float]:
-    """Run ``env.batch_size[0]`` episodes of at most ``max_steps`` with the deterministic policy
-    (``sampled=True``: with actions sampled from the policy's distribution instead).
+def run_episodes(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
+                 prefix: str = "eval", exploration: ExplorationType = ExplorationType.DETERMINISTIC) -> dict[str, float]:
+    """Run ``env.batch_size[0]`` episodes of at most ``max_steps`` with ``policy`` acting under
+    ``exploration`` (``DETERMINISTIC``: greedy / distribution mode; ``RANDOM``: sampled actions).
 
     Returns ``<prefix>/team_return`` (mean over episodes; ``_std`` its spread), ``agent_return``
     (team / n_agents) and the mean of every statistic per episode. Only each environment's first
     episode counts (an early end must not start a second one that is cut short).
     """
-    exploration = ExplorationType.RANDOM if sampled else ExplorationType.DETERMINISTIC
     with set_exploration_type(exploration):
         rollout = env.rollout(max_steps, policy, break_when_any_done=False)
     done = rollout.get(("next", "done"))[..., 0]
@@ -88,13 +87,13 @@ def evaluate_greedy(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: 
 
 def evaluate_policy(parts, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
                     sampled: bool = True) -> dict[str, float]:
-    """:func:`evaluate_greedy` of ``parts.greedy_policy`` (``eval/…``) and, when ``parts`` says the
+    """:func:`run_episodes` of ``parts.greedy_policy`` acting greedily (``eval/…``) and, when ``parts`` says the
     policy is stochastic (``AlgorithmParts.stochastic_policy``) and ``sampled``, the same policy with
     sampled actions (``eval_sampled/…``) on the same env (reset again, so the same start states)."""
-    results = evaluate_greedy(parts.greedy_policy, env, info, max_steps, stats)
+    results = run_episodes(parts.greedy_policy, env, info, max_steps, stats)
     if sampled and parts.stochastic_policy:
-        results.update(evaluate_greedy(parts.greedy_policy, env, info, max_steps, stats, prefix="eval_sampled",
-                                       sampled=True))
+        results.update(run_episodes(parts.greedy_policy, env, info, max_steps, stats, prefix="eval_sampled",
+                                    exploration=ExplorationType.RANDOM))
     return results
 
 
