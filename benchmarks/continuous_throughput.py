@@ -17,30 +17,12 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import platform
-import time
-from typing import NamedTuple
 
 import torch
+from stepping import Timing, time_random_steps
 
 from warehouse_marl.envs.continuous import ContinuousWarehouseEnv
-
-
-class Timing(NamedTuple):
-    """One timed loop: ``env_steps`` (num_envs x steps) between ``start`` and ``end``
-    (``time.perf_counter``), using ``cpu_s`` seconds of this process's CPU time."""
-
-    env_steps: int
-    start: float
-    end: float
-    cpu_s: float
-
-    @property
-    def wall_rate(self) -> float:
-        return self.env_steps / (self.end - self.start)
-
-    @property
-    def cpu_rate(self) -> float:
-        return self.env_steps / max(self.cpu_s, 1e-9)
+from warehouse_marl.envs.continuous.types import N_ACTIONS
 
 
 def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps: int, budget_s: float,
@@ -50,22 +32,13 @@ def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps
     process of a ``--processes`` point has compiled."""
     env = ContinuousWarehouseEnv(num_envs=num_envs, n_robots=n_robots, seed=seed, device=device,
                                  compile_dynamics=compiled)
-    generator = torch.Generator(device=device).manual_seed(seed)
-    td = env.reset()
-    for _ in range(3):  # warm-up (and compilation)
-        td["agents", "action"] = torch.randint(0, 6, (num_envs, n_robots), generator=generator, device=device)
-        _, td = env.step_and_maybe_reset(td)
-    _sync(device)
-    if barrier is not None:
-        barrier.wait()
-    steps, start, cpu = 0, time.perf_counter(), time.process_time()
-    while (steps < fixed_steps if fixed_steps else
-           steps < min_steps or (time.perf_counter() - start < budget_s and steps < 20 * min_steps)):
-        td["agents", "action"] = torch.randint(0, 6, (num_envs, n_robots), generator=generator, device=device)
-        _, td = env.step_and_maybe_reset(td)
-        steps += 1
-    _sync(device)
-    return Timing(num_envs * steps, start, time.perf_counter(), time.process_time() - cpu)
+
+    def keep_going(steps: int, elapsed: float) -> bool:
+        if fixed_steps:
+            return steps < fixed_steps
+        return steps < min_steps or (elapsed < budget_s and steps < 20 * min_steps)
+
+    return time_random_steps(env, N_ACTIONS, keep_going, seed=seed, barrier=barrier)
 
 
 def _process_worker(point: tuple, threads: int, barrier, results) -> None:
@@ -92,11 +65,6 @@ def measure_processes(processes: int, threads: int, num_envs: int, n_robots: int
         worker.join()
     return Timing(sum(t.env_steps for t in timings), min(t.start for t in timings), max(t.end for t in timings),
                   sum(t.cpu_s for t in timings))
-
-
-def _sync(device: str) -> None:
-    if str(device).startswith("cuda"):
-        torch.cuda.synchronize()
 
 
 def main() -> None:

@@ -17,8 +17,10 @@ import time
 
 import numpy as np
 import torch
+from stepping import time_random_steps
 
 from warehouse_marl.envs import RwareEnv
+from warehouse_marl.envs.rware.types import N_ACTIONS
 
 # A 64-agent warehouse: 9 shelf columns x 4 shelf rows (38 x 28 cells, 576 shelves).
 LARGE_64 = ("64ag-custom", dict(shelf_columns=9, shelf_rows=4, column_height=8, n_agents=64, request_queue_size=64))
@@ -32,20 +34,9 @@ def measure_env(task: str, overrides: dict, num_envs: int, device: str, compiled
     name = None if task.endswith("custom") else task
     env = RwareEnv(name, num_envs=num_envs, device=device, seed=0, include_state=include_state,
                    compile_dynamics=compiled, **kwargs)
-    n = env.n_agents
-    generator = torch.Generator(device=device).manual_seed(0)
-    td = env.reset()
-    for _ in range(5):  # warm-up (and compilation)
-        td["agents", "action"] = torch.randint(0, 5, (num_envs, n), generator=generator, device=device)
-        _, td = env.step_and_maybe_reset(td)
-    _sync(device)
-    steps, start = 0, time.perf_counter()
-    while steps < min_steps and (steps < 20 or time.perf_counter() - start < budget_s):
-        td["agents", "action"] = torch.randint(0, 5, (num_envs, n), generator=generator, device=device)
-        _, td = env.step_and_maybe_reset(td)
-        steps += 1
-    _sync(device)
-    return num_envs * steps / (time.perf_counter() - start)
+    timing = time_random_steps(env, N_ACTIONS, warmup=5, keep_going=lambda steps, elapsed: steps < min_steps and (
+        steps < 20 or elapsed < budget_s))
+    return timing.wall_rate
 
 
 def measure_reference(task: str, overrides: dict, steps: int = 3000) -> float:
@@ -67,11 +58,6 @@ def measure_reference(task: str, overrides: dict, steps: int = 3000) -> float:
         if done:
             env.reset()
     return steps / (time.perf_counter() - start)
-
-
-def _sync(device: str) -> None:
-    if str(device).startswith("cuda"):
-        torch.cuda.synchronize()
 
 
 def main() -> None:
