@@ -52,6 +52,7 @@ algo:
   burn_in: 0
   stored_hidden: true
   td_lambda: 0.0
+  window_starts: anywhere
 model:
   name: mlp
   hidden:
@@ -74,6 +75,7 @@ train:
   log_interval: 10000
   eval_interval: 20000
   eval_episodes: 32
+  eval_sampled: true
   checkpoint_interval: 40000
   keep_checkpoints: 0
   progress_bar: false

@@ -36,7 +36,7 @@ algo:
   entropy_coef: 0.01
   critic_coef: 1.0
   gae_lambda: 0.95
-  normalize_advantage: true
+  advantage_scaling: batch
 model:
   name: mlp
   hidden:
@@ -59,6 +59,7 @@ train:
   log_interval: 10000
   eval_interval: 20000
   eval_episodes: 32
+  eval_sampled: true
   checkpoint_interval: 40000
   keep_checkpoints: 0
   progress_bar: false

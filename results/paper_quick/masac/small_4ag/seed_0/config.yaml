@@ -41,6 +41,7 @@ algo:
   target_tau: 0.005
   alpha_init: 0.05
   target_entropy_weight: 0.2
+  critic: state
 model:
   name: mlp
   hidden:
@@ -63,6 +64,7 @@ train:
   log_interval: 10000
   eval_interval: 20000
   eval_episodes: 32
+  eval_sampled: true
   checkpoint_interval: 40000
   keep_checkpoints: 0
   progress_bar: false

@@ -52,6 +52,7 @@ train:
   log_interval: 10000
   eval_interval: 20000
   eval_episodes: 32
+  eval_sampled: true
   checkpoint_interval: 40000
   keep_checkpoints: 0
   progress_bar: false
