@@ -44,8 +44,8 @@ def measure(num_envs: int, n_robots: int, compiled: bool, device: str, min_steps
 def _process_worker(point: tuple, threads: int, barrier, results) -> None:
     num_envs, n_robots, compiled, device, steps, rank = point
     torch.set_num_threads(threads)
-    results.put(tuple(measure(num_envs, n_robots, compiled, device, steps, 0.0, seed=rank, barrier=barrier,
-                              fixed_steps=steps)))
+    results.put(measure(num_envs, n_robots, compiled, device, steps, 0.0, seed=rank, barrier=barrier,
+                        fixed_steps=steps))
 
 
 def measure_processes(processes: int, threads: int, num_envs: int, n_robots: int, compiled: bool, device: str,
@@ -60,7 +60,7 @@ def measure_processes(processes: int, threads: int, num_envs: int, n_robots: int
                                                             threads, barrier, results)) for rank in range(processes)]
     for worker in workers:
         worker.start()
-    timings = [Timing(*results.get()) for _ in workers]
+    timings = [results.get() for _ in workers]
     for worker in workers:
         worker.join()
     return Timing(sum(t.env_steps for t in timings), min(t.start for t in timings), max(t.end for t in timings),
