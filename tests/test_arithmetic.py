@@ -512,3 +512,102 @@ def test_joint_action_critic_target_uses_the_actors_next_actions():
     # The second transition is terminated: the target is the reward alone.
     torch.testing.assert_close(target.reshape(2, n_agents), torch.tensor([[3.0, 3.0, 3.0], [1.0, 1.0, 1.0]]))
 
+
+
+# ---------------------------------------------------------------------------------------------
+# 8. n-step returns (algo.n_steps, TorchRL's MultiStepTransform) on replayed transitions
+# ---------------------------------------------------------------------------------------------
+def _trajectory(agent0_rewards, done, terminated) -> TensorDict:
+    """One env's ``[1, T]`` steps of 2 agents; agent 0 earns ``agent0_rewards``, agent 1 nothing;
+    every next observation is x = 2 (agent 0), 3 (agent 1) as in section 1."""
+    length = len(done)
+
+    def flags(values):
+        return torch.tensor(values).view(1, length, 1)
+
+    rewards = torch.zeros(1, length, 2, 1)
+    rewards[0, :, 0, 0] = torch.tensor(agent0_rewards)
+    return TensorDict({
+        "agents": {"observation": torch.ones(1, length, 2, 1), "action": torch.zeros(1, length, 2, dtype=torch.long)},
+        "next": {"agents": {"observation": torch.tensor([2.0, 3.0]).view(1, 1, 2, 1).expand(1, length, 2, 1).clone(),
+                            "reward": rewards},
+                 "done": flags(done), "terminated": flags(terminated), "truncated": flags(done) & ~flags(terminated)},
+    }, batch_size=[1, length])
+
+
+def _n_step_loss(algo: str, n_steps: int):
+    info = EnvInfo(n_agents=2, n_actions=3, obs_shape=(1,), state_shape=None)
+    parts = build_algorithm(algo, info, ValueDecompositionSettings(name=algo, double_q=True, gamma=0.5,
+                                                                   n_steps=n_steps),
+                            ModelSettings(hidden=[1], agent_id=False))
+    _set(parts.loss.local_value_network_params, ONLINE)
+    _set(parts.loss.target_local_value_network_params, TARGET)
+    return parts
+
+
+# Steps 0-4 then 5-6 of one env: rewards 1, 2, 4, 8, 16 | 32, 64; step 1 truncates an episode,
+# step 4 terminates the next one. n = 2, gamma = 0.5; double-Q next values (section 1): VDN 5,
+# IQL agent 0: 4, agent 1: 1. A window stops at the end of its episode; it bootstraps with
+# gamma^k from the observation it ends on unless that step terminated.
+#   t=0: 1 + 0.5 * 2 = 2, k=2 (ends on the truncation)   VDN 2 + 0.25 * 5 = 3.25  IQL [2 + 0.25 * 4, 0.25 * 1]
+#   t=1: 2, k=1 (truncated: bootstrap)                    VDN 2 + 0.5 * 5 = 4.5    IQL [2 + 0.5 * 4, 0.5 * 1]
+#   t=2: 4 + 0.5 * 8 = 8, k=2                             VDN 8 + 0.25 * 5 = 9.25  IQL [8 + 0.25 * 4, 0.25 * 1]
+#   t=3: 8 + 0.5 * 16 = 16, k=2, ends on the termination  VDN 16                    IQL [16, 0]
+#   t=4: 16, k=1, terminated                              VDN 16                    IQL [16, 0]
+# The transform holds the last n = 2 steps of a batch back until the next batch completes them:
+# the first batch yields t=0..2, the second t=3..4 (t=5..6 wait for a third).
+@pytest.mark.parametrize(("algo", "first", "second"), [
+    ("vdn", [[3.25], [4.5], [9.25]], [[16.0], [16.0]]),
+    ("iql", [[3.0, 0.25], [4.0, 0.5], [9.0, 0.25]], [[16.0, 0.0], [16.0, 0.0]]),
+])
+def test_n_step_targets_sum_rewards_within_the_episode_and_bootstrap_unless_terminated(algo, first, second):
+    parts = _n_step_loss(algo, n_steps=2)
+    stored = parts.prepare(_trajectory([1.0, 2.0, 4.0, 8.0, 16.0], done=[False, True, False, False, True],
+                                       terminated=[False, False, False, False, True]))
+    assert stored.shape == (1, 3)
+    torch.testing.assert_close(parts.loss.targets(stored.reshape(-1)).reshape(3, -1), torch.tensor(first))
+    stored = parts.prepare(_trajectory([32.0, 64.0], done=[False, False], terminated=[False, False]))
+    assert stored.shape == (1, 2)
+    torch.testing.assert_close(parts.loss.targets(stored.reshape(-1)).reshape(2, -1), torch.tensor(second))
+
+
+def test_one_step_returns_are_the_transitions_themselves():
+    parts = _n_step_loss("vdn", n_steps=1)
+    batch = _trajectory([1.0, 2.0], done=[False, True], terminated=[False, False])
+    stored = parts.prepare(batch)
+    assert stored.shape == (1, 2)
+    # r + 0.5 * 5 on both (the second is a truncation)
+    torch.testing.assert_close(parts.loss.targets(stored.reshape(-1)).squeeze(-1), torch.tensor([3.5, 4.5]))
+
+
+def test_n_step_returns_are_refused_for_recurrent_agents_naming_td_lambda():
+    info = EnvInfo(n_agents=1, n_actions=3, obs_shape=(2,), state_shape=None)
+    algo = ValueDecompositionSettings(name="vdn", n_steps=3, seq_len=5)
+    with pytest.raises(ValueError, match="td_lambda"):
+        build_algorithm("vdn", info, algo, ModelSettings(name="gru", hidden_size=2, agent_id=False))
+    with pytest.raises(ValueError, match="algo.n_steps must be > 0"):
+        ValueDecompositionSettings(name="vdn", n_steps=0)
+
+
+def test_masac_n_step_targets_read_the_per_agent_step_counts():
+    # SAC's soft value of s' cannot be set by hand as easily; check the ratio instead: with zero
+    # rewards and the same next observation everywhere, a 2-step target is gamma^2 V and a 1-step
+    # target gamma V (V(s') the same number), and a window ending on a termination is 0.
+    info = EnvInfo(n_agents=2, n_actions=3, obs_shape=(1,), state_shape=(2,))
+    targets = {}
+    for n_steps in (1, 2):
+        torch.manual_seed(0)
+        parts = build_algorithm("masac", info, SACSettings(gamma=0.5, n_steps=n_steps),
+                                ModelSettings(hidden=[4], critic_hidden=[4], agent_id=False))
+        batch = _trajectory([0.0] * 4, done=[False] * 4, terminated=[False, False, False, True])
+        batch.set("state", torch.ones(1, 4, 2))
+        batch.set(("next", "state"), torch.ones(1, 4, 2))
+        stored = parts.prepare(batch).reshape(-1)
+        targets[n_steps] = parts.loss._compute_target(stored).reshape(-1, 2)
+    one, two = targets[1], targets[2]
+    assert one.shape == (4, 2) and two.shape == (2, 2)  # n = 2 holds the last 2 steps back
+    # t=0: both windows bootstrap from the same V(s'): gamma^2 V against gamma V
+    torch.testing.assert_close(two[0], 0.5 * one[0])
+    assert (one[0].abs() > 1e-3).all()
+    # t=3 terminates: its 1-step target is the reward alone, 0
+    torch.testing.assert_close(one[3], torch.zeros(2))

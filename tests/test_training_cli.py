@@ -57,6 +57,17 @@ def test_every_algorithm_through_the_cli(algo, tmp_path):
     assert (run_dir / "torchrl_csv").is_dir(), "the TorchRL CSV logger wrote nothing"
 
 
+def test_n_step_returns_train_even_when_a_batch_is_shorter_than_the_window(tmp_path):
+    # 2 steps per batch, 3-step windows: the first batch stores nothing, the later ones 2 steps each
+    run_dir = tmp_path / "masac_n3"
+    train("algo=masac", *QUICK, "algo.batch_size=64", "algo.num_envs=16", "algo.frames_per_batch=32",
+          "algo.n_steps=3", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
+    assert payload["config"]["algo"]["n_steps"] == 3 and payload["learner"]["updates"] > 0
+    result = train("algo=ippo", "algo.n_steps=3", f"hydra.run.dir={tmp_path / 'x'}", cwd=tmp_path, check=False)
+    assert result.returncode != 0 and "unknown config key 'algo.n_steps'" in result.stderr
+
+
 def test_mistyped_key_names_the_valid_ones(tmp_path):
     result = train("algo=qmix", "algo.lrr=0.1", f"hydra.run.dir={tmp_path / 'x'}", cwd=tmp_path, check=False)
     assert result.returncode != 0

@@ -190,3 +190,49 @@ def chain(*steps: Prepare) -> Prepare:
         return batch
 
     return prepare
+
+
+# Where an n-step transition records how many steps its ("next", ...) entries lie ahead (TorchRL's
+# TD(0) estimator raises its gamma to this power).
+STEPS_TO_NEXT = "steps_to_next_obs"
+
+
+def n_step_return_step(env: EnvInfo, n_steps: int, gamma: float, reward_key: tuple | str,
+                       loss: LossModule) -> Prepare:
+    """A ``prepare`` step turning transitions into ``n_steps``-step ones (TorchRL's ``MultiStepTransform``).
+
+    Each stored transition ``t`` then holds the discounted sum of the rewards ``r_t … r_{t+k-1}``
+    at ``("next",) + reward_key``, the observations, state and done flags of step ``t+k-1`` under
+    ``"next"``, and ``k`` (``n_steps``, or fewer where the episode ends first) at
+    ``STEPS_TO_NEXT``, so the loss's TD(0) target becomes ``Σ γ^i r_{t+i} + γ^k (1 - terminated)
+    V(s_{t+k})``. The done flags are gathered too (``done_keys=[]``): a window that ends in a
+    termination does not bootstrap, one that ends in a truncation does.
+
+    The transform keeps the last ``n_steps`` steps of every env between batches, so a batch is
+    stored ``n_steps`` steps late (the first one shorter); that memory is not checkpointed, so a
+    resumed run loses the ``n_steps`` steps that straddle the interruption. ``n_steps == 1`` is the
+    identity. For per-agent rewards ``[*B, n, 1]``, ``k`` is also written per agent at
+    ``(group, STEPS_TO_NEXT)`` and ``loss``'s value estimator told to read it there.
+    """
+    if n_steps == 1:
+        return lambda batch: batch
+    from torchrl.envs.transforms import MultiStepTransform
+
+    reward_key = (reward_key,) if isinstance(reward_key, str) else tuple(reward_key)
+    per_agent = reward_key == tuple(env.keys.reward)
+    steps_key = tuple(env.keys.group) + (STEPS_TO_NEXT,) if per_agent else STEPS_TO_NEXT
+    loss.value_estimator.set_keys(steps_to_next_obs=steps_key)
+    multi_step = MultiStepTransform(n_steps, gamma, reward_keys=[reward_key], done_key="done", done_keys=[])
+
+    def n_step_returns(batch: TensorDictBase) -> TensorDictBase:
+        out = multi_step.inv(batch)
+        if out is None:  # the first batch is not longer than n_steps: everything waits for the next
+            return batch[..., :0]
+        # what the loss never reads (the 1-step reward, gamma^k and MultiStep's own flag)
+        out = out.exclude(("next", "original_reward"), "gamma", "nonterminal")
+        if per_agent:
+            steps = out.get(STEPS_TO_NEXT)
+            out.set(steps_key, steps.reshape(*steps.shape, 1, 1).expand(*steps.shape, env.n_agents, 1))
+        return out
+
+    return n_step_returns

@@ -14,7 +14,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import DiscreteSACLoss, SoftUpdate, ValueEstimators
 
-from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, chain, per_agent_done_step, register, reward_step
+from warehouse_marl.algorithms.base import (AlgorithmParts, EnvInfo, chain, n_step_return_step, per_agent_done_step,
+                                            register, reward_step)
 from warehouse_marl.algorithms.ppo import make_categorical_actor
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic
@@ -68,7 +69,8 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         greedy_policy=actor,
         off_policy=True,
         loss_terms=("loss_actor", "loss_qvalue", "loss_alpha"),
-        prepare=chain(per_agent_done_step(env), reward_step(env, "masac", algo.reward)),
+        prepare=chain(per_agent_done_step(env), reward_step(env, "masac", algo.reward),
+                      n_step_return_step(env, algo.n_steps, algo.gamma, keys.reward, loss)),
         target_updater=SoftUpdate(loss, tau=algo.target_tau),
         extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
         stochastic_policy=True,

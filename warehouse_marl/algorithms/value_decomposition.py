@@ -30,6 +30,7 @@ from warehouse_marl.algorithms.base import (
     AlgorithmParts,
     EnvInfo,
     chain,
+    n_step_return_step,
     per_agent_done_step,
     register,
     reward_step,
@@ -109,7 +110,9 @@ class DecompositionLoss(QMixerLoss):
     def targets(self, tensordict: TensorDictBase) -> torch.Tensor:
         """TD(0) targets ``r + gamma * (1 - terminated) * V(next)``, shaped as the mixer's output:
         ``[*B, 1]`` (qmix, vdn: root ``("next", "reward" | "terminated")``) or ``[*B, n, 1]`` (iql:
-        per-agent keys). A truncated step (done, not terminated) bootstraps from its next observation."""
+        per-agent keys). A truncated step (done, not terminated) bootstraps from its next observation.
+        An n-step transition (``algo.n_steps``) holds its discounted reward sum and discounts by
+        ``gamma ** steps_to_next_obs``."""
         if self.double_q:
             return self._double_q_target(tensordict)
         return self.value_estimator.value_estimate(tensordict.clone(False), target_params=self._cached_target_params)
@@ -128,7 +131,10 @@ class DecompositionLoss(QMixerLoss):
         next_value = next_td.get(keys.global_value)
         reward = tensordict.get(("next", keys.reward))
         not_terminated = (~tensordict.get(("next", keys.terminated))).to(reward.dtype)
-        return reward + self.gamma * not_terminated * next_value
+        # n-step transitions (algo.n_steps) say how many steps ahead "next" lies: discount gamma^k
+        steps = tensordict.get(self.value_estimator.tensor_keys.steps_to_next_obs, None)
+        discount = self.gamma if steps is None else self.gamma ** steps.reshape(reward.shape).to(reward.dtype)
+        return reward + discount * not_terminated * next_value
 
 
 def make_q_network(env: EnvInfo, model) -> TensorDictSequential:
@@ -148,6 +154,9 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
     keys = env.keys
     local_value = keys.chosen_action_value
     recurrent = model.name == "gru"
+    if recurrent and algo.n_steps > 1:
+        raise ValueError(f"algo.n_steps={algo.n_steps} applies to replayed transitions (model=mlp); recurrent agents "
+                         f"(model=gru) learn from replayed sequences: use algo.td_lambda for multi-step targets")
     if recurrent:
         from warehouse_marl.algorithms.recurrent import make_recurrent_q_network
 
@@ -184,6 +193,8 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
     else:
         loss = DecompositionLoss(q_network, mixer_module, **common)
         extra = {}
+        prepare = chain(prepare, n_step_return_step(env, algo.n_steps, algo.gamma,
+                                                    keys.reward if mixer == "iql" else "reward", loss))
     if algo.target_update == "hard":
         target_updater = HardUpdate(loss, value_network_update_interval=algo.target_update_interval)
     elif algo.target_update == "soft":

@@ -95,12 +95,15 @@ class OffPolicySettings(AlgoSettings):
     target_update: str = "hard"
     target_update_interval: int = 200  # updates, for hard updates
     target_tau: float = 0.005  # for soft updates
+    # TD(0) targets over n steps (TorchRL's MultiStepTransform): r_t + ... + γ^(n-1) r_(t+n-1) + γ^n V(s_(t+n)).
+    # Recurrent agents use algo.td_lambda along their replayed sequences instead.
+    n_steps: int = 1
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _positive("algo", buffer_size=self.buffer_size, batch_size=self.batch_size,
                   updates_per_batch=self.updates_per_batch, target_update_interval=self.target_update_interval,
-                  target_tau=self.target_tau)
+                  target_tau=self.target_tau, n_steps=self.n_steps)
         _choice("algo", "target_update", self.target_update, {"hard", "soft"})
         _choice("algo", "loss_function", self.loss_function, {"l1", "l2", "smooth_l1"})
 
