@@ -21,13 +21,14 @@ algo:
   reward: team
   buffer_size: 100000
   batch_size: 256
-  updates_per_batch: 4
+  updates_per_batch: 16
   warmup_frames: 1000
   standardise_rewards: false
   loss_function: l2
   target_update: hard
   target_update_interval: 200
   target_tau: 0.005
+  n_steps: 1
   double_q: true
   eps_start: 1.0
   eps_end: 0.05
@@ -41,6 +42,7 @@ algo:
   burn_in: 0
   stored_hidden: true
   td_lambda: 0.0
+  window_starts: anywhere
 model:
   name: mlp
   hidden:
@@ -63,6 +65,7 @@ train:
   log_interval: 10000
   eval_interval: 50000
   eval_episodes: 100
+  eval_sampled: true
   checkpoint_interval: 50000
   keep_checkpoints: 3
   progress_bar: false
@@ -71,3 +74,6 @@ seed: 0
 device: cpu
 resume: false
 run_dir: vdn_s0
+threads: 1
+experiment: default
+study: null
