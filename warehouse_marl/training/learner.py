@@ -60,9 +60,9 @@ class Learner:
         if sequences is not None:
             self.buffer.extend(batch)
             ready = self.buffer.filled >= sequences[0] and len(self.buffer) >= self.algo.warmup_frames
-        elif batch.batch_size.numel():  # (empty while n-step returns wait for their first n steps)
-            self.buffer.extend(self.compact(batch))
-        if sequences is None:
+        else:
+            if batch.batch_size.numel():  # (empty while n-step returns wait for their first n steps)
+                self.buffer.extend(self.compact(batch))
             ready = len(self.buffer) >= max(self.algo.warmup_frames, self.algo.batch_size)
         if not ready:
             return {}
