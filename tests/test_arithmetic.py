@@ -611,3 +611,34 @@ def test_masac_n_step_targets_read_the_per_agent_step_counts():
     assert (one[0].abs() > 1e-3).all()
     # t=3 terminates: its 1-step target is the reward alone, 0
     torch.testing.assert_close(one[3], torch.zeros(2))
+
+
+def test_masac_local_critic_reads_the_agents_observation_and_nothing_else():
+    # algo.critic=local (independent SAC critics): changing the global state leaves every Q-value as it
+    # was, where the default state-conditioned critic moves; both train through the same loss.
+    info = EnvInfo(n_agents=2, n_actions=3, obs_shape=(1,), state_shape=(2,))
+    batch = _trajectory([1.0, 0.0, 2.0, 0.0], done=[False] * 4, terminated=[False] * 4)
+    batch.set("state", torch.zeros(1, 4, 2))
+    batch.set(("next", "state"), torch.zeros(1, 4, 2))
+    for critic, reads_state in (("local", False), ("state", True)):
+        torch.manual_seed(0)
+        parts = build_algorithm("masac", info, SACSettings(critic=critic),
+                                ModelSettings(hidden=[4], critic_hidden=[4], agent_id=False))
+        q_network = parts.loss.qvalue_network
+        stored = parts.prepare(batch.clone()).reshape(-1)
+        with parts.loss.qvalue_network_params[0].to_module(q_network):
+            before = q_network(stored.clone())["agents", "action_value"]
+            moved = stored.clone()
+            moved.set("state", torch.full((4, 2), 5.0))
+            after = q_network(moved)["agents", "action_value"]
+        assert before.shape == (4, 2, 3)
+        assert (not torch.allclose(before, after)) == reads_state, critic
+        losses = parts.loss(stored)
+        assert all(torch.isfinite(losses[name]) for name in parts.loss_terms)
+
+
+def test_masac_refuses_an_unknown_critic_naming_the_choices():
+    with pytest.raises(ValueError, match="critic") as error:
+        SACSettings(critic="central")
+    for choice in ("state", "joint_actions", "local"):
+        assert choice in str(error.value)

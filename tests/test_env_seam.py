@@ -178,9 +178,10 @@ def test_every_algorithm_trains_on_mpe(algo, tmp_path):
         assert "eval/agent_return=" in result.stdout and (tmp_path / "eval.gif").is_file()
 
 
-def test_masac_with_the_joint_action_critic_trains_and_evaluates(tmp_path):
-    run_dir = tmp_path / "joint"
-    train("algo=masac", "algo.critic=joint_actions", *QUICK_MPE, *QUICK_ALGO["masac"], f"hydra.run.dir={run_dir}",
+@pytest.mark.parametrize("critic", ["joint_actions", "local"])
+def test_masac_with_another_critic_trains_and_evaluates(critic, tmp_path):
+    run_dir = tmp_path / critic
+    train("algo=masac", f"algo.critic={critic}", *QUICK_MPE, *QUICK_ALGO["masac"], f"hydra.run.dir={run_dir}",
           cwd=tmp_path)
     result = subprocess.run([sys.executable, "-m", "warehouse_marl.evaluate", f"checkpoint={run_dir}", "episodes=3",
                              "gif=none"], capture_output=True, text=True, timeout=300)

@@ -4,7 +4,11 @@ Decentralised categorical actors (shared weights); a twin per-agent Q-network th
 global state (TorchRL's ``DiscreteSACLoss`` with two Q-networks and target copies updated by
 ``SoftUpdate``); the temperature is learned towards ``target_entropy_weight * log(n_actions)``.
 With ``algo.critic=joint_actions`` the Q-networks also read the other agents' actions (the paper's
-critic): replayed actions at ``s``, and at ``s'`` actions sampled from the current actors.
+critic): replayed actions at ``s``, and at ``s'`` actions sampled from the current actors. With
+``algo.critic=local`` they read the agent's own observation and nothing else (independent SAC
+critics, shared weights): on MPE's ``simple_spread``, whose egocentric observations already hold
+every landmark and agent, that learns faster within 30k steps than a critic that also reads the
+54-value concatenated state (benchmarks/README.md).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from warehouse_marl.algorithms.base import (AlgorithmParts, EnvInfo, chain, n_st
                                             register, reward_step)
 from warehouse_marl.algorithms.ppo import make_categorical_actor
 from warehouse_marl.envs.keys import STATE
-from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic
+from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic, make_agent_network
 
 
 class JointActionDiscreteSACLoss(DiscreteSACLoss):
@@ -42,13 +46,17 @@ class JointActionDiscreteSACLoss(DiscreteSACLoss):
 
 @register("masac", needs_state=True)
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
-    """MASAC: decentralised categorical actors, twin state-conditioned Q-networks, learned temperature."""
+    """MASAC: decentralised categorical actors, twin Q-networks (state-conditioned by default), learned temperature."""
     keys = env.keys
     actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
     if algo.critic == "joint_actions":
         q_net = JointActionCritic(env.obs_shape, env.state_shape, env.n_agents, env.n_actions, model.critic_hidden,
                                   model.activation, env.device)
         in_keys, loss_class = [keys.observation, STATE, keys.action], JointActionDiscreteSACLoss
+    elif algo.critic == "local":
+        q_net = make_agent_network(env.obs_shape, env.n_actions, env.n_agents, model.critic_hidden, model.activation,
+                                   device=env.device)
+        in_keys, loss_class = [keys.observation], DiscreteSACLoss
     else:
         q_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, env.n_actions,
                                         model.critic_hidden, model.activation, env.device)

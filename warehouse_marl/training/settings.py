@@ -153,13 +153,14 @@ class SACSettings(OffPolicySettings):
     target_update: str = "soft"
     loss_function: str = "smooth_l1"
     # What the twin Q-networks read besides the agent's observation: "state" (the global state) or
-    # "joint_actions" (the state and the other agents' actions, as the paper's MASAC critic).
+    # "joint_actions" (the state and the other agents' actions, as the paper's MASAC critic) or
+    # "local" (nothing: independent critics on the agent's own observation).
     critic: str = "state"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _choice("algo", "name", self.name, {"masac"})
-        _choice("algo", "critic", self.critic, {"state", "joint_actions"})
+        _choice("algo", "critic", self.critic, {"state", "joint_actions", "local"})
 
 
 @dataclass

@@ -18,17 +18,20 @@ algo:
   gamma: 0.95
   num_envs: 16
   frames_per_batch: 128
+  reward: individual
   buffer_size: 50000
   batch_size: 128
-  updates_per_batch: 16
+  updates_per_batch: 32
   warmup_frames: 1000
   standardise_rewards: false
   loss_function: smooth_l1
   target_update: soft
   target_update_interval: 200
   target_tau: 0.005
+  n_steps: 1
   alpha_init: 0.2
   target_entropy_weight: 0.5
+  critic: local
 model:
   name: mlp
   hidden:
@@ -51,6 +54,7 @@ train:
   log_interval: 3000
   eval_interval: 10000
   eval_episodes: 100
+  eval_sampled: true
   checkpoint_interval: 30000
   keep_checkpoints: 3
   progress_bar: false
@@ -59,3 +63,6 @@ seed: 2
 device: cpu
 resume: false
 run_dir: masac_s2
+threads: null
+experiment: default
+study: null
