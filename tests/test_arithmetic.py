@@ -635,6 +635,9 @@ def test_masac_local_critic_reads_the_agents_observation_and_nothing_else():
         assert (not torch.allclose(before, after)) == reads_state, critic
         losses = parts.loss(stored)
         assert all(torch.isfinite(losses[name]) for name in parts.loss_terms)
+        if not reads_state:  # and it trains on transitions stored without the state
+            losses = parts.loss(stored.exclude("state", ("next", "state")))
+            assert all(torch.isfinite(losses[name]) for name in parts.loss_terms)
 
 
 def test_masac_refuses_an_unknown_critic_naming_the_choices():

@@ -82,4 +82,6 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         target_updater=SoftUpdate(loss, tau=algo.target_tau),
         extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
         stochastic_policy=True,
+        # Nothing reads the state when the critics are local: the replay need not store it.
+        unread_keys=() if STATE in in_keys else (STATE, ("next", STATE)),
     )
