@@ -206,6 +206,17 @@ def test_an_env_without_state_refuses_qmix_and_trains_ippo(tmp_path):
           cwd=tmp_path)
 
 
+def test_masac_needs_a_state_only_with_a_centralised_critic(tmp_path):
+    result = train("algo=masac", "algo.critic=state", "env.state=none", *QUICK_MPE, *QUICK_ALGO["masac"],
+                   f"hydra.run.dir={tmp_path / 'state'}", cwd=tmp_path, check=False)
+    assert result.returncode != 0 and "masac needs a global 'state'" in result.stderr
+    assert "algo.critic=local" in result.stderr and "Traceback" not in result.stderr
+    run_dir = tmp_path / "local"
+    train("algo=masac", "algo.critic=local", "env.state=none", *QUICK_MPE, *QUICK_ALGO["masac"],
+          f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    assert (run_dir / "checkpoints" / "last.pt").is_file()
+
+
 def test_no_training_or_algorithm_module_names_rware():
     root = Path(__file__).resolve().parents[1] / "warehouse_marl"
     for folder in ("training", "algorithms"):

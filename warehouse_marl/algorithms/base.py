@@ -71,19 +71,39 @@ class AlgorithmParts:
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]
 Prepare = Callable[[TensorDictBase], TensorDictBase]
 ALGORITHMS: dict[str, Builder] = {}
+# Algorithms whose every configuration reads the global "state" (a mixer or a centralised critic).
 NEEDS_STATE: set[str] = set()
+# Algorithms that read it only in some configurations: a predicate of their settings, and the
+# override that runs them without one (for error messages).
+CONDITIONAL_STATE: dict[str, tuple[Callable[[Any], bool], str]] = {}
 
 
-def register(name: str, needs_state: bool = False) -> Callable[[Builder], Builder]:
-    """Register a builder under ``name`` (used by ``algo=<name>`` in the Hydra config)."""
+def register(name: str, needs_state: bool | Callable[[Any], bool] = False,
+             without_state: str = "") -> Callable[[Builder], Builder]:
+    """Register a builder under ``name`` (used by ``algo=<name>`` in the Hydra config).
+
+    Args:
+        needs_state: True when every configuration of the algorithm reads the global ``"state"``,
+            or a predicate of its settings (MASAC's local critics read none).
+        without_state: with a predicate, the override that runs it without a state, e.g. ``algo.critic=local``.
+    """
 
     def decorator(builder: Builder) -> Builder:
         ALGORITHMS[name] = builder
-        if needs_state:
+        if callable(needs_state):
+            CONDITIONAL_STATE[name] = (needs_state, without_state)
+        elif needs_state:
             NEEDS_STATE.add(name)
         return builder
 
     return decorator
+
+
+def needs_state(name: str, algo_cfg: Any) -> bool:
+    """Whether algorithm ``name`` with settings ``algo_cfg`` reads the global ``"state"``."""
+    if name in CONDITIONAL_STATE:
+        return bool(CONDITIONAL_STATE[name][0](algo_cfg))
+    return name in NEEDS_STATE
 
 
 def build_algorithm(name: str, env_info: EnvInfo, algo_cfg: Any, model_cfg: Any) -> AlgorithmParts:
@@ -95,10 +115,12 @@ def build_algorithm(name: str, env_info: EnvInfo, algo_cfg: Any, model_cfg: Any)
     """
     if name not in ALGORITHMS:
         raise ValueError(f"Unknown algorithm {name!r}; valid choices: {sorted(ALGORITHMS)}")
-    if name in NEEDS_STATE and env_info.state_shape is None:
+    if needs_state(name, algo_cfg) and env_info.state_shape is None:
+        hint = f", or {CONDITIONAL_STATE[name][1]}" if name in CONDITIONAL_STATE else ""
+        state_free = sorted(set(ALGORITHMS) - NEEDS_STATE - set(CONDITIONAL_STATE))
         raise ValueError(f"{name} needs a global 'state', and this environment has none: set env.state=concat to "
-                         f"give it the agents' observations concatenated (EPyMARL's state), or use an algorithm "
-                         f"without a centralised part ({sorted(set(ALGORITHMS) - NEEDS_STATE)})")
+                         f"give it the agents' observations concatenated (EPyMARL's state){hint}, or use an "
+                         f"algorithm without a centralised part ({state_free})")
     return ALGORITHMS[name](env_info, algo_cfg, model_cfg)
 
 

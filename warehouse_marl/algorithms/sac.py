@@ -18,8 +18,15 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
 from torchrl.objectives import DiscreteSACLoss, SoftUpdate, ValueEstimators
 
-from warehouse_marl.algorithms.base import (AlgorithmParts, EnvInfo, chain, n_step_return_step, per_agent_done_step,
-                                            register, reward_step)
+from warehouse_marl.algorithms.base import (
+    AlgorithmParts,
+    EnvInfo,
+    chain,
+    n_step_return_step,
+    per_agent_done_step,
+    register,
+    reward_step,
+)
 from warehouse_marl.algorithms.ppo import make_categorical_actor
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic, make_agent_network
@@ -44,7 +51,7 @@ class JointActionDiscreteSACLoss(DiscreteSACLoss):
         return super()._compute_target(tensordict)
 
 
-@register("masac", needs_state=True)
+@register("masac", needs_state=lambda algo: algo.critic != "local", without_state="algo.critic=local")
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
     """MASAC: decentralised categorical actors, twin Q-networks (state-conditioned by default), learned temperature."""
     keys = env.keys

@@ -23,7 +23,8 @@ draws warehouse ``i`` as an RGB array and :func:`record_episode` writes a GIF/MP
 :class:`EnvInfo` reads what an algorithm needs from any TorchRL multi-agent env's specs (agent
 group, ``n_agents``, observation shape, ``n_actions``, ``state_shape``, masks);
 :class:`MultiAgentKeys` spells a group's keys; :class:`EnvFamily` / :func:`register_family` /
-:func:`make_family` are the seam.
+:func:`make_family` are the seam; :class:`PlanarSymmetry` is the rotations and mirrors a planar family
+(MPE's ``simple_spread``) declares for replay augmentation.
 
 Importing this package needs only torch, torchrl and tensordict: the PettingZoo adapter
 (pettingzoo, gymnasium), mpe2 and vmas are imported when first used; GIFs need Pillow, MP4s the
@@ -47,6 +48,7 @@ from warehouse_marl.envs.rware import (
 from warehouse_marl.envs.rware.render import record_episode, render_state
 from warehouse_marl.envs.seam import FAMILIES, EnvFamily, EnvSettings, make_family, register_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo
+from warehouse_marl.envs.symmetry import PlanarSymmetry
 from warehouse_marl.envs.video import write_video
 
 __all__ = [
@@ -62,6 +64,7 @@ __all__ = [
     "MultiAgentKeys",
     "ObservationType",
     "PARAMETER_NAMES",
+    "PlanarSymmetry",
     "RewardType",
     "RwareEnv",
     "RwareParallelEnv",

@@ -25,7 +25,8 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
-from warehouse_marl.envs.keys import STATS
+from warehouse_marl.envs.keys import STATS, MultiAgentKeys
+from warehouse_marl.envs.symmetry import PlanarSymmetry
 
 STATE_SOURCES = ("native", "concat", "none")
 
@@ -123,6 +124,11 @@ class EnvFamily(ABC):
     def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:
         """An RGB frame ``[h, w, 3]`` uint8 of environment ``env_index`` (``can_render`` families)."""
         raise NotImplementedError(f"the {self.name} family cannot render")
+
+    def symmetry(self, keys: MultiAgentKeys) -> PlanarSymmetry | None:
+        """The symmetries of this env's task that map transitions onto transitions (for
+        ``algo.symmetry_augmentation``), acting on the entries named by ``keys``; None when it has none."""
+        return None
 
     def rng_state(self, env: EnvBase) -> torch.Tensor | None:
         """The env's random-number state for an exact resume, or None when it cannot be read."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -24,14 +25,17 @@ class Learner:
     minibatches of ``batch_size`` transitions are sampled once ``warmup_frames`` are stored.
     On-policy: advantages are computed with the loss's value estimator, then ``epochs`` passes of
     shuffled minibatches of ``minibatch_size`` transitions; the batch is then dropped.
+    ``augment`` (off-policy) transforms every sampled minibatch before its update.
     """
 
     def __init__(self, parts: AlgorithmParts, algo: Any, compact: Compactor, device: torch.device,
-                 total_frames: int | None = None):
+                 total_frames: int | None = None,
+                 augment: Callable[[TensorDictBase], TensorDictBase] | None = None):
         if algo.optimizer not in OPTIMIZERS:
             raise ValueError(f"Unknown optimizer {algo.optimizer!r}; valid choices: {sorted(OPTIMIZERS)}")
         self.parts, self.algo, self.device = parts, algo, device
         self.compact = compact
+        self.augment = augment  # applied to every sampled minibatch (e.g. PlanarSymmetry.augment)
         # A policy without a loss (algo=random) has nothing to optimise.
         self.optimizer = None if parts.loss is None else OPTIMIZERS[algo.optimizer](parts.loss.parameters(), lr=algo.lr)
         self.updates = 0
@@ -72,6 +76,8 @@ class Learner:
                 sample = self.buffer.sample(sequences[1], sequences[0]).to(self.device)
             else:
                 sample = self.buffer.sample().to(self.device)
+            if self.augment is not None:
+                sample = self.augment(sample)
             if self.algo.standardise_rewards:
                 self._standardise(sample)
             for key, value in self._step(sample).items():

@@ -98,6 +98,10 @@ class OffPolicySettings(AlgoSettings):
     # TD(0) targets over n steps (TorchRL's MultiStepTransform): r_t + ... + γ^(n-1) r_(t+n-1) + γ^n V(s_(t+n)).
     # Recurrent agents use algo.td_lambda along their replayed sequences instead.
     n_steps: int = 1
+    # Transform every replayed transition by a random symmetry of the environment (rotations and
+    # mirrors of MPE's planar tasks: EnvFamily.symmetry), which maps it onto an equally likely one;
+    # environments without symmetries refuse it.
+    symmetry_augmentation: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -16,7 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, EnvBase, TransformedEnv
 
-from warehouse_marl.algorithms import NEEDS_STATE, AlgorithmParts, build_algorithm
+from warehouse_marl.algorithms import AlgorithmParts, build_algorithm, needs_state
 from warehouse_marl.envs.keys import MultiAgentKeys
 from warehouse_marl.envs.seam import EnvFamily, make_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo, find_group
@@ -33,10 +33,10 @@ RUN_FILES = ("config.yaml", "metrics.csv", "checkpoints")  # what makes a direct
 def make_env(config: TrainConfig, family: EnvFamily, num_envs: int, seed: int, transforms=lambda: []) -> EnvBase:
     """The configured environment through the seam: the family's env, a concatenated-observation
     ``"state"`` when the algorithm needs one and ``env.state=concat``, then ``transforms()``."""
-    needs_state = config.algo.name in NEEDS_STATE
-    env = family.make(num_envs, seed=seed, device=config.device, state=needs_state)
+    reads_state = needs_state(config.algo.name, config.algo)
+    env = family.make(num_envs, seed=seed, device=config.device, state=reads_state)
     made = list(transforms())
-    if needs_state and config.env.state == "concat":
+    if reads_state and config.env.state == "concat":
         made.insert(0, ConcatAgentObservations(MultiAgentKeys(find_group(env))))
     return TransformedEnv(env, Compose(*made)) if made else env
 
@@ -80,6 +80,21 @@ def portable_config(config: TrainConfig) -> DictConfig:
     return saved
 
 
+def replay_augmentation(config: TrainConfig, family: EnvFamily, env_info: EnvInfo, parts: AlgorithmParts):
+    """The env's symmetry augmentation of replayed transitions when ``algo.symmetry_augmentation``, else None."""
+    if not getattr(config.algo, "symmetry_augmentation", False):
+        return None
+    symmetry = family.symmetry(env_info.keys)
+    if symmetry is None:
+        raise ValueError(f"algo.symmetry_augmentation=true, but {family.describe()} declares no symmetries "
+                         f"(EnvFamily.symmetry; MPE's planar tasks have them): set algo.symmetry_augmentation=false")
+    if parts.sequence_replay is not None:
+        raise ValueError("algo.symmetry_augmentation=true applies to replayed transitions; recurrent agents "
+                         "(model=gru) replay sequences that start from stored hidden states, which no symmetry "
+                         "transforms: use model=mlp or set algo.symmetry_augmentation=false")
+    return symmetry.augment
+
+
 def check_run_directory(run_dir: Path, resume: bool | str) -> None:
     """Refuse to start a new run in a directory that already holds one (unless resuming)."""
     found = [name for name in RUN_FILES if (run_dir / name).exists()]
@@ -114,7 +129,8 @@ class Trainer:
                                  transforms=self.parts.env_transforms)
         compact = Compactor(self.env_info, base_env.observation_spec, self.family.integer_observations(),
                             unread=self.parts.unread_keys)
-        self.learner = Learner(self.parts, config.algo, compact, self.env.device, total_frames=config.train.total_frames)
+        self.learner = Learner(self.parts, config.algo, compact, self.env.device, total_frames=config.train.total_frames,
+                               augment=replay_augmentation(config, self.family, self.env_info, self.parts))
         self.tracker = EpisodeTracker(config.algo.num_envs, self.env_info, self.stats)
         self.frames = self.batches = 0
         self.wall_time = 0.0

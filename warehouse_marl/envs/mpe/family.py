@@ -8,9 +8,17 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.keys import STATE, MultiAgentKeys
 from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
+from warehouse_marl.envs.symmetry import PlanarSymmetry
 
 BACKENDS = ("batched", "torchrl")
+# Tasks whose observations are 2-D vectors throughout (velocity, position, relative positions,
+# silent 2-D communication) in a wall-free world placed uniformly in a square: every rotation or
+# mirror of the square maps a transition onto an equally likely one (tests/test_symmetry.py).
+PLANAR_TASKS = ("simple_spread", "simple")
+# mpe2's discrete actions push along one axis each: no-op, -x, +x, -y, +y.
+ACTION_DIRECTIONS = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))
 
 
 @dataclass
@@ -72,6 +80,12 @@ class MpeFamily(EnvFamily):
         if isinstance(base, SerialEnv):  # the torchrl backend: each copy is a PettingZooWrapper
             return np.ascontiguousarray(base._envs[env_index]._env.render()).astype(np.uint8)
         return base.render(env_index)
+
+    def symmetry(self, keys: MultiAgentKeys) -> PlanarSymmetry | None:
+        if self.settings.task not in PLANAR_TASKS:
+            return None
+        return PlanarSymmetry(vector_keys=(keys.observation, STATE), action_key=keys.action,
+                              action_directions=ACTION_DIRECTIONS)
 
     def describe(self) -> str:
         return f"{self.settings.name} (mpe {self.settings.task}, {self._max_cycles}-step episodes)"
