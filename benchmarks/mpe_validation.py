@@ -1,7 +1,8 @@
 """The paper's first stage, MPE validation: every algorithm on simple_spread against random and scripted play.
 
 Trains each algorithm for several seeds through the CLI (``warehouse-marl-train env=mpe_simple_spread
-algo=<name> seed=<s>``, budgets and settings from ``conf/tuning/mpe_simple_spread_<name>.yaml``),
+algo=<name> seed=<s>``, budgets and settings from ``conf/tuning/mpe_simple_spread_<name>.yaml``;
+the ``masac_200k`` row runs MASAC's tuning for 200k steps, the budget of the other algorithms),
 reads each run's final greedy evaluation (100 episodes), and prints a markdown table beside the
 references of ``benchmarks/mpe_references.py`` measured in the same units:
 
@@ -34,9 +35,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import mpe_references  # noqa: E402
 
 ALGORITHMS = ("masac", "qmix", "vdn", "iql", "ippo", "mappo")
+# Rows beyond each algorithm's tuned budget: name -> (algorithm, overrides on top of its tuning).
+LONGER = {"masac_200k": ("masac", ["train.total_frames=200000", "algo.buffer_size=200000", "train.eval_interval=50000",
+                                   "train.checkpoint_interval=50000", "train.log_interval=10000"])}
+ROWS = {**{algo: (algo, []) for algo in ALGORITHMS}, **LONGER}
 
 
-def train(algo: str, seed: int, run_dir: Path, extra: list[str]) -> None:
+def train(row: str, seed: int, run_dir: Path, extra: list[str]) -> None:
+    algo, overrides = ROWS[row]
+    extra = [*overrides, *extra]
     if (run_dir / "learning_curve.png").is_file():  # written after the final evaluation: finished earlier
         scrub(run_dir)
         return
@@ -47,7 +54,7 @@ def train(algo: str, seed: int, run_dir: Path, extra: list[str]) -> None:
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
     result = subprocess.run(command, capture_output=True, text=True, env=env)
     if result.returncode != 0:
-        raise RuntimeError(f"{algo} seed {seed} failed:\n{result.stderr[-2000:]}")
+        raise RuntimeError(f"{row} seed {seed} failed:\n{result.stderr[-2000:]}")
     scrub(run_dir)
 
 
@@ -78,7 +85,8 @@ def mean_std(values: list[float]) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=ALGORITHMS)
+    parser.add_argument("--algos", nargs="+", default=list(ROWS), choices=list(ROWS),
+                        help="table rows: the algorithms at their tuned budgets, and masac_200k")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--jobs", type=int, default=2, help="runs in parallel (one torch thread each)")
     parser.add_argument("--out", type=Path, default=Path("results/mpe"))

@@ -4,7 +4,9 @@
 # SAC critics; the state-conditioned critic ended at -59.5 over 3 seeds, -54.6 at best with more
 # replay), 32 updates per 128 collected frames, gamma 0.95 for 25-step episodes, initial temperature
 # 0.2 annealed towards half the maximum entropy, lr 1e-3, batches of 128, 128-wide critics (the
-# paper's 256-wide ones cost 4x per update and learned no faster).
+# paper's 256-wide ones cost 4x per update and learned no faster). Every replayed minibatch is
+# rotated / mirrored by a random symmetry of the square (algo.symmetry_augmentation): greedy -45.0 over
+# seeds 0-4 at 30k steps against -50.7 without.
 algo:
   lr: 1e-3
   gamma: 0.95
@@ -18,6 +20,7 @@ algo:
   alpha_init: 0.2
   target_entropy_weight: 0.5
   critic: local
+  symmetry_augmentation: true
 train:
   total_frames: 30_000
   log_interval: 3_000

@@ -29,6 +29,7 @@ algo:
   target_update_interval: 200
   target_tau: 0.005
   n_steps: 1
+  symmetry_augmentation: true
   alpha_init: 0.2
   target_entropy_weight: 0.5
   critic: local
@@ -63,6 +64,6 @@ seed: 1
 device: cpu
 resume: false
 run_dir: masac_s1
-threads: null
+threads: 1
 experiment: default
 study: null
