@@ -26,29 +26,29 @@ hidden-state primer), and :class:`FrameEGreedy` (ε-greedy with ε a function of
 
 from warehouse_marl.algorithms import ppo, random, sac, value_decomposition  # noqa: F401  (registration)
 from warehouse_marl.algorithms.base import (
-                                            ALGORITHMS,
-                                            NEEDS_STATE,
-                                            AlgorithmParts,
-                                            EnvInfo,
-                                            build_algorithm,
-                                            needs_state,
-                                            register,
+    ALGORITHMS,
+    NEEDS_STATE,
+    AlgorithmParts,
+    EnvInfo,
+    build_algorithm,
+    needs_state,
+    register,
 )
 from warehouse_marl.algorithms.ppo import build_ippo, build_mappo, make_categorical_actor
 from warehouse_marl.algorithms.recurrent import (
-                                            RecurrentDecompositionLoss,
-                                            make_recurrent_q_network,
-                                            recurrent_env_transforms,
+    RecurrentDecompositionLoss,
+    make_recurrent_q_network,
+    recurrent_env_transforms,
 )
 from warehouse_marl.algorithms.sac import build_masac
 from warehouse_marl.algorithms.value_decomposition import (
-                                            DecompositionLoss,
-                                            FrameEGreedy,
-                                            build_iql,
-                                            build_qmix,
-                                            build_vdn,
-                                            epsilon_at,
-                                            make_q_network,
+    DecompositionLoss,
+    FrameEGreedy,
+    build_iql,
+    build_qmix,
+    build_vdn,
+    epsilon_at,
+    make_q_network,
 )
 
 __all__ = [

@@ -51,7 +51,12 @@ class JointActionDiscreteSACLoss(DiscreteSACLoss):
         return super()._compute_target(tensordict)
 
 
-@register("masac", needs_state=lambda algo: algo.critic != "local", without_state="algo.critic=local")
+def critic_reads_state(algo) -> bool:
+    """Whether MASAC's twin Q-networks read the global ``"state"``: every critic but ``local``."""
+    return algo.critic != "local"
+
+
+@register("masac", needs_state=critic_reads_state, without_state="algo.critic=local")
 def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
     """MASAC: decentralised categorical actors, twin Q-networks (state-conditioned by default), learned temperature."""
     keys = env.keys
@@ -90,5 +95,5 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
         stochastic_policy=True,
         # Nothing reads the state when the critics are local: the replay need not store it.
-        unread_keys=() if STATE in in_keys else (STATE, ("next", STATE)),
+        unread_keys=() if critic_reads_state(algo) else (STATE, ("next", STATE)),
     )

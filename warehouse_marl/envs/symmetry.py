@@ -24,8 +24,7 @@ from collections.abc import Sequence
 
 import torch
 from tensordict import TensorDictBase
-
-NestedKey = str | tuple[str, ...]
+from tensordict.utils import NestedKey, unravel_key
 
 
 def square_symmetries() -> torch.Tensor:
@@ -52,10 +51,6 @@ def action_permutations(matrices: torch.Tensor, directions: Sequence[tuple[int, 
         raise ValueError(f"the action directions {directions!r} are not closed under the symmetries of the square "
                          f"(each must map onto exactly one action's direction)")
     return matches.int().argmax(-1)
-
-
-def _next(key: NestedKey) -> tuple[str, ...]:
-    return ("next",) + (key if isinstance(key, tuple) else (key,))
 
 
 class PlanarSymmetry:
@@ -102,7 +97,7 @@ class PlanarSymmetry:
         out = batch.clone(False)  # shallow: the entries transformed below are replaced, not written into
         present = set(batch.keys(include_nested=True, leaves_only=True))
         for key in self.vector_keys:
-            for name in (key, _next(key)):
+            for name in (key, unravel_key(("next", key))):
                 if name in present:
                     out.set(name, self._rotate(batch.get(name), element))
         if self.action_key in present:
@@ -111,7 +106,7 @@ class PlanarSymmetry:
             flat = actions.reshape(rows, -1)
             out.set(self.action_key, torch.gather(table, 1, flat).reshape(actions.shape))
         if self.action_mask_key is not None:
-            for name in (self.action_mask_key, _next(self.action_mask_key)):
+            for name in (self.action_mask_key, unravel_key(("next", self.action_mask_key))):
                 if name in present:
                     out.set(name, self._permute_last(batch.get(name), element))
         return out

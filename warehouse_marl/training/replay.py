@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
+from tensordict.utils import unravel_key
 from torchrl.data import Bounded, LazyTensorStorage, RandomSampler, TensorDictReplayBuffer
 
 from warehouse_marl.envs.keys import STATE, STATS
@@ -48,7 +49,7 @@ class Compactor:
             if key in observation_spec.keys(include_nested=True):
                 dtype = compact_dtype(observation_spec[key], integer_valued)
                 if dtype != observation_spec[key].dtype:
-                    self.dtypes[key] = self.dtypes[("next",) + (key if isinstance(key, tuple) else (key,))] = dtype
+                    self.dtypes[key] = self.dtypes[unravel_key(("next", key))] = dtype
         self.dropped = (STATS, ("next", STATS), "collector", keys.logits, keys.action_value, keys.chosen_action_value,
                         ("next",) + keys.agent("episode_reward"), *unread)
 
