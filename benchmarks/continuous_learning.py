@@ -2,13 +2,15 @@
 
 Trains each algorithm for several seeds through the CLI (``warehouse-marl-train env=continuous_warehouse
 algo=<name> [model=gru] seed=<s>``, settings from ``conf/tuning/continuous_warehouse_<name>.yaml``),
-one run at a time with one torch thread, reads each run's final greedy evaluation (32 episodes) and
+one run at a time (``--threads`` torch threads; the CLI's default on this 2-core VM is 2, and the
+committed QMIX + GRU runs use it), reads each run's final greedy evaluation (32 episodes) and
 prints a markdown table of greedy deliveries per 200-step episode beside two references measured on
 the same env settings (``conf/env/continuous_warehouse.yaml``: action mask on): random play (uniform
 over the allowed actions) and the straight-line script of ``continuous_scripted.py``.
 
     python benchmarks/continuous_learning.py                 # the table of the runs in results/continuous
     python benchmarks/continuous_learning.py --seeds 3       # train the missing seeds first (one at a time)
+    python benchmarks/continuous_learning.py --seeds 3 --algos qmix --threads 2
 
 Runs go to ``--out`` as ``<algo>_s<seed>`` (config, metrics.csv, learning curve, the final greedy GIF;
 checkpoints, logs and absolute paths removed); a finished run directory is reused, not retrained.
@@ -31,7 +33,7 @@ from warehouse_marl.envs.continuous import ContinuousWarehouseEnv  # noqa: E402
 ALGORITHMS = {"qmix": ["model=gru"], "ippo": []}
 
 
-def train(algo: str, seed: int, run_dir: Path) -> None:
+def train(algo: str, seed: int, run_dir: Path, threads: int) -> None:
     import os
     import shutil
     import subprocess
@@ -42,8 +44,8 @@ def train(algo: str, seed: int, run_dir: Path) -> None:
     if run_dir.exists():
         shutil.rmtree(run_dir)
     command = [sys.executable, "-m", "warehouse_marl.train", "env=continuous_warehouse", f"algo={algo}",
-               *ALGORITHMS[algo], f"seed={seed}", "train.progress_bar=false", f"hydra.run.dir={run_dir}"]
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+               *ALGORITHMS[algo], f"seed={seed}", f"threads={threads}", "train.progress_bar=false", f"hydra.run.dir={run_dir}"]
+    env = {**os.environ, "OMP_NUM_THREADS": str(threads), "PYTHONWARNINGS": "ignore"}
     result = subprocess.run(command, capture_output=True, text=True, env=env)
     if result.returncode != 0:
         raise RuntimeError(f"{algo} seed {seed} failed:\n{result.stderr[-2000:]}")
@@ -75,6 +77,16 @@ def final_deliveries(run_dir: Path) -> float:
     return float(rows[-1]["eval/deliveries"])
 
 
+def torch_threads(run_dir: Path) -> str:
+    """The run's ``threads`` setting from its config.yaml. Configs from before that setting existed
+    have no such line: this script trained those runs with ``OMP_NUM_THREADS=1``."""
+    for line in (run_dir / "config.yaml").read_text().splitlines():
+        if line.startswith("threads:"):
+            value = line.split(":", 1)[1].strip()
+            return "all cores" if value in ("", "null") else value
+    return "1"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--algos", nargs="+", default=list(ALGORITHMS), choices=list(ALGORITHMS))
@@ -82,23 +94,24 @@ def main() -> None:
                         help="train the missing runs up to this many seeds (default: report the runs in --out)")
     parser.add_argument("--out", type=Path, default=Path("results/continuous"))
     parser.add_argument("--reference-episodes", type=int, default=128)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of each run trained (one at a time)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
     lines = ["| policy | env steps | greedy deliveries / 200-step episode (mean ± std over seeds) | per seed | "
-             "greedy team return | wall time / run |", "|---|---|---|---|---|---|"]
+             "greedy team return | torch threads | wall time / run |", "|---|---|---|---|---|---|---|"]
     for policy in ("random", "scripted"):
         delivered = reference(policy, args.reference_episodes, seed=0)
         label = "random (uniform over allowed actions)" if policy == "random" else "straight-line script"
         lines.append(f"| {label} | — | {delivered.mean():.2f} ± {delivered.std():.2f} (over "
-                     f"{args.reference_episodes} episodes) | — | — | — |")
+                     f"{args.reference_episodes} episodes) | — | — | — | — |")
     for algo in args.algos:
         if args.seeds is None:
             run_dirs = sorted(path.parent for path in args.out.glob(f"{algo}_s*/metrics.csv"))
         else:
             run_dirs = [args.out / f"{algo}_s{seed}" for seed in range(args.seeds)]
             for seed, run_dir in enumerate(run_dirs):
-                train(algo, seed, run_dir)
+                train(algo, seed, run_dir, args.threads)
         if not run_dirs:
             continue
         deliveries = [final_deliveries(run_dir) for run_dir in run_dirs]
@@ -107,9 +120,10 @@ def main() -> None:
         seeds = f"{len(run_dirs)} seed" + ("s" if len(run_dirs) > 1 else "")
         team = sum(f["team"] for f in finals) / len(finals)
         wall = sum(f["wall_time"] for f in finals) / len(finals)
+        threads = ", ".join(sorted({torch_threads(run_dir) for run_dir in run_dirs}))
         label = f"{algo} + GRU" if algo == "qmix" else algo
         lines.append(f"| {label} | {finals[0]['frames']:,} | **{mean:.2f}** ± {std:.2f} ({seeds}) | "
-                     f"{', '.join(f'{d:.2f}' for d in deliveries)} | {team:.2f} | {wall / 60:.1f} min |")
+                     f"{', '.join(f'{d:.2f}' for d in deliveries)} | {team:.2f} | {threads} | {wall / 60:.1f} min |")
     print("\n".join(lines))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "table.md").write_text("\n".join(lines) + "\n")

@@ -255,3 +255,53 @@ def test_episode_length_of_each_family():
     assert (length("rware"), length("rware", max_steps=100)) == (500, 100)
     assert (length("mpe"), length("vmas"), length("continuous"), length("continuous", max_steps=50)) == (25, 100, 200, 50)
     assert length("unity") is None and length("unity", max_steps=80) == 80
+
+
+# (g) the results block of a README, rewritten from the report
+def test_readme_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
+    from warehouse_marl.reporting.readme import BEGIN, END
+
+    monkeypatch.chdir(tmp_path)
+    for seed, final in enumerate([2.0, 4.0, 6.0]):
+        write_run(tmp_path / "runs", f"qmix_s{seed}", final, seed=seed, model="gru")
+    write_run(tmp_path / "runs", "ippo_s0", 9.0, algo="ippo", max_steps=None, sampled=8.0)
+    head, tail = "# Title\n\nText before.\n\n", "\n\nText after, kept.\n"
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{head}{BEGIN}\nan old, hand-written table\n{END}{tail}")
+    report("runs", "--out", "report", "--readme", "README.md")
+    text = readme.read_text()
+    assert text.startswith(head + BEGIN + "\n") and text.endswith(END + tail)
+    block = text[text.index(BEGIN) + len(BEGIN):text.index(END)]
+    assert "hand-written" not in block
+    rows = [line for line in block.splitlines() if line.startswith("| tiny_2ag")]
+    # one row per section x variant: the paper's 3.25 beside QMIX+GRU under its protocol only
+    (gru,) = [row for row in rows if "| qmix+gru |" in row]
+    assert "| paper protocol (100-step episodes) | qmix+gru | 3 | **4.00 [" in gru and "| 2.00, 4.00, 6.00 |" in gru
+    assert gru.endswith("| 2,000 | 3.25 (20M steps) |")
+    (ippo,) = [row for row in rows if "| ippo |" in row]
+    assert "standard protocol (500-step episodes)" in ippo and "| 8.00 |" in ippo and ippo.endswith("| — |")
+    assert "`warehouse-marl-report runs --out report --readme README.md`" in block
+    assert str(tmp_path) not in text
+    # the same runs again give the same file
+    report("runs", "--out", "report", "--readme", "README.md", "--force")
+    assert readme.read_text() == text
+
+
+def test_readme_without_its_markers_is_refused_untouched(tmp_path, capsys):
+    from warehouse_marl.reporting.readme import BEGIN, END
+
+    write_run(tmp_path / "runs", "qmix_s0", 1.0)
+    cases = {"none": "# no markers here\n", "two begins": f"{BEGIN}\n{BEGIN}\n{END}\n",
+             "end first": f"{END}\ntext\n{BEGIN}\n"}
+    for name, content in cases.items():
+        readme = tmp_path / f"{name}.md"
+        readme.write_text(content)
+        with pytest.raises(SystemExit) as exit_info:
+            main([str(tmp_path / "runs"), "--out", str(tmp_path / name), "--readme", str(readme), "--reps", "20"])
+        assert exit_info.value.code == 2
+        error = capsys.readouterr().err
+        assert BEGIN in error and END in error, name
+        assert readme.read_text() == content and not (tmp_path / name).exists(), name  # nothing written
+    with pytest.raises(SystemExit):
+        main([str(tmp_path / "runs"), "--out", str(tmp_path / "x"), "--readme", str(tmp_path / "missing.md")])
+    assert "missing.md: no such file" in capsys.readouterr().err
