@@ -265,13 +265,14 @@ def test_readme_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
     for seed, final in enumerate([2.0, 4.0, 6.0]):
         write_run(tmp_path / "runs", f"qmix_s{seed}", final, seed=seed, model="gru")
     write_run(tmp_path / "runs", "ippo_s0", 9.0, algo="ippo", max_steps=None, sampled=8.0)
-    head, tail = "# Title\n\nText before.\n\n", "\n\nText after, kept.\n"
+    # markers quoted inside a sentence are text, not markers
+    head, tail = f"# Title\n\nThe lines `{BEGIN}` and `{END}` mark it.\n\n", "\n\nText after, kept.\n"
     readme = tmp_path / "README.md"
     readme.write_text(f"{head}{BEGIN}\nan old, hand-written table\n{END}{tail}")
     report("runs", "--out", "report", "--readme", "README.md")
     text = readme.read_text()
     assert text.startswith(head + BEGIN + "\n") and text.endswith(END + tail)
-    block = text[text.index(BEGIN) + len(BEGIN):text.index(END)]
+    block = text[len(head) + len(BEGIN):len(text) - len(END + tail)]
     assert "hand-written" not in block
     rows = [line for line in block.splitlines() if line.startswith("| tiny_2ag")]
     # one row per section x variant: the paper's 3.25 beside QMIX+GRU under its protocol only
@@ -292,7 +293,7 @@ def test_readme_without_its_markers_is_refused_untouched(tmp_path, capsys):
 
     write_run(tmp_path / "runs", "qmix_s0", 1.0)
     cases = {"none": "# no markers here\n", "two begins": f"{BEGIN}\n{BEGIN}\n{END}\n",
-             "end first": f"{END}\ntext\n{BEGIN}\n"}
+             "end first": f"{END}\ntext\n{BEGIN}\n", "only quoted": f"See `{BEGIN}` and `{END}`.\n"}
     for name, content in cases.items():
         readme = tmp_path / f"{name}.md"
         readme.write_text(content)

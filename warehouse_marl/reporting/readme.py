@@ -10,7 +10,7 @@ the report rewrite one marked block of that file from the same numbers as ``repo
 The block gets one row per section (env x protocol) and variant: seeds, mean and IQM of the final
 greedy team return with their 95 % CIs, the per-seed values, the sampled-action mean, the frames,
 and the paper's figure where task, protocol and algorithm match. Everything outside the block is
-kept byte for byte; a file without exactly one well-ordered pair of markers is refused unchanged.
+kept byte for byte; a file without exactly one well-ordered pair of marker lines is refused unchanged.
 """
 
 from __future__ import annotations
@@ -61,29 +61,38 @@ def _millions(frames: int) -> str:
     return f"{frames / 1e6:.2f}M" if frames >= 1_000_000 else f"{frames:,}"
 
 
+def _marker_lines(text: str) -> tuple[list[int], list[int]]:
+    """Indices of the lines that are exactly a BEGIN or END marker (surrounding spaces allowed): a
+    marker quoted inside a sentence, as in this project's README, is not one."""
+    lines = text.splitlines()
+    return ([i for i, line in enumerate(lines) if line.strip() == BEGIN],
+            [i for i, line in enumerate(lines) if line.strip() == END])
+
+
 def check_markers(path: Path) -> str:
     """``path``'s text. Raises ReportError when the file is missing or does not hold exactly one
-    BEGIN marker before exactly one END marker."""
+    BEGIN line before exactly one END line."""
     path = Path(path)
     if not path.is_file():
         raise ReportError(f"--readme {path}: no such file")
     text = path.read_text(encoding="utf-8")
-    begins, ends = text.count(BEGIN), text.count(END)
-    if begins != 1 or ends != 1 or text.index(BEGIN) > text.index(END):
+    begins, ends = _marker_lines(text)
+    if len(begins) != 1 or len(ends) != 1 or begins[0] > ends[0]:
         raise ReportError(f"--readme {path}: needs exactly one line {BEGIN} followed later by one line {END} "
-                          f"(found {begins} begin and {ends} end markers); add them where the table should go")
+                          f"(found {len(begins)} begin and {len(ends)} end marker lines); add them, each on a line "
+                          "of its own, where the table should go")
     return text
 
 
 def replace_block(path: Path, block: str) -> None:
-    """Replace what lies between the markers in ``path`` with ``block``, atomically (a temporary file
-    beside it, then a rename), so an interrupted write leaves the old file. Raises ReportError, and
-    leaves the file alone, when :func:`check_markers` refuses it."""
+    """Replace the lines between the marker lines in ``path`` with ``block``, atomically (a temporary
+    file beside it, then a rename), so an interrupted write leaves the old file. Raises ReportError,
+    and leaves the file alone, when :func:`check_markers` refuses it."""
     path = Path(path)
     text = check_markers(path)
-    head, rest = text.split(BEGIN, 1)
-    tail = rest.split(END, 1)[1]
-    new_text = f"{head}{BEGIN}\n{block}\n{END}{tail}"
+    (begin,), (end,) = _marker_lines(text)
+    lines = text.splitlines(keepends=True)
+    new_text = "".join(lines[:begin + 1]) + block.rstrip("\n") + "\n" + "".join(lines[end:])
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
