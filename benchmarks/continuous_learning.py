@@ -79,12 +79,13 @@ def final_deliveries(run_dir: Path) -> float:
 
 def torch_threads(run_dir: Path) -> str:
     """The run's ``threads`` setting from its config.yaml. Configs from before that setting existed
-    have no such line: this script trained those runs with ``OMP_NUM_THREADS=1``."""
-    for line in (run_dir / "config.yaml").read_text().splitlines():
-        if line.startswith("threads:"):
-            value = line.split(":", 1)[1].strip()
-            return "all cores" if value in ("", "null") else value
-    return "1"
+    have no such key: this script trained those runs with ``OMP_NUM_THREADS=1``."""
+    from omegaconf import OmegaConf
+
+    config = OmegaConf.load(run_dir / "config.yaml")
+    if "threads" not in config:
+        return "1"
+    return "all cores" if config.threads is None else str(config.threads)
 
 
 def main() -> None:

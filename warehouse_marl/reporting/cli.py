@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from importlib import metadata
 from pathlib import Path
 
-from warehouse_marl.reporting.readme import check_markers, replace_block, results_table
 from warehouse_marl.reporting.runs import ReportError, load_runs
 
 
@@ -35,6 +34,7 @@ def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, 
     from warehouse_marl.reporting.aggregate import aggregate, write_tables
     from warehouse_marl.reporting.markdown import render_report
     from warehouse_marl.reporting.plots import plot_section
+    from warehouse_marl.reporting.readme import check_markers, replace_block, results_table
 
     if reps < 1:
         raise ReportError(f"--reps must be >= 1, got {reps}")
