@@ -12,8 +12,9 @@ over the allowed actions) and the straight-line script of ``continuous_scripted.
     python benchmarks/continuous_learning.py --seeds 3       # train the missing seeds first (one at a time)
     python benchmarks/continuous_learning.py --seeds 3 --algos qmix --threads 2
 
-Runs go to ``--out`` as ``<algo>_s<seed>`` (config, metrics.csv, learning curve, the final greedy GIF;
-checkpoints, logs and absolute paths removed); a finished run directory is reused, not retrained.
+Runs go to ``--out`` as ``<algo>_s<seed>`` (config, metrics.csv, learning curve, the final greedy GIF
+cut to every third frame at half size so that it stays under ~500 KB; checkpoints, logs and absolute
+paths removed); a finished run directory is reused, not retrained.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def train(algo: str, seed: int, run_dir: Path, threads: int) -> None:
 
     if (run_dir / "learning_curve.png").is_file():  # written after the final evaluation: finished earlier
         scrub(run_dir)
+        shrink_gif(run_dir / "eval_episode.gif")
         return
     if run_dir.exists():
         shutil.rmtree(run_dir)
@@ -50,6 +52,24 @@ def train(algo: str, seed: int, run_dir: Path, threads: int) -> None:
     if result.returncode != 0:
         raise RuntimeError(f"{algo} seed {seed} failed:\n{result.stderr[-2000:]}")
     scrub(run_dir)
+    shrink_gif(run_dir / "eval_episode.gif")
+
+
+def shrink_gif(path: Path, every: int = 3, scale: float = 0.5, max_bytes: int = 500_000) -> None:
+    """Rewrite the GIF at ``path`` with every ``every``-th frame at ``scale`` of its size (the same
+    frame rate per kept frame, so the episode plays at its real speed) when it is over ``max_bytes``."""
+    from PIL import Image, ImageSequence
+
+    if not path.is_file() or path.stat().st_size <= max_bytes:
+        return
+    with Image.open(path) as gif:
+        duration = gif.info.get("duration", 100)
+        frames = [frame.convert("RGB") for index, frame in enumerate(ImageSequence.Iterator(gif)) if index % every == 0]
+    size = (max(1, round(frames[0].width * scale)), max(1, round(frames[0].height * scale)))
+    # Nearest-neighbour and no dithering keep the renderer's flat colours, which LZW compresses well.
+    frames = [frame.resize(size, Image.Resampling.NEAREST).quantize(colors=64, dither=Image.Dither.NONE)
+              for frame in frames]
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=duration * every, loop=0, optimize=True)
 
 
 def reference(policy: str, episodes: int, seed: int) -> torch.Tensor:

@@ -398,6 +398,43 @@ def test_epsilon_follows_the_trainer_frame_count_and_survives_a_resume(tmp_path)
     assert float(ended.parts.exploration.eps) == pytest.approx(0.05, abs=1e-6)
 
 
+def _ppo_trainer(run_dir, total_frames: int, *overrides: str) -> Trainer:
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[
+            "algo=ippo", "env=easy_corridor", "logger=none", "train.progress_bar=false", "train.gif=false",
+            "train.eval_episodes=2", "algo.num_envs=16", "algo.frames_per_batch=160", "algo.minibatch_size=80",
+            "algo.entropy_coef=0.03", "algo.entropy_coef_end=0.01", "algo.entropy_anneal_frames=640",
+            f"train.total_frames={total_frames}", "train.log_interval=160", "train.eval_interval=100000",
+            "train.checkpoint_interval=100000", f"run_dir={run_dir}", *overrides])
+    return Trainer(to_settings(cfg))
+
+
+def test_entropy_bonus_anneals_with_the_frame_count_and_survives_a_resume(tmp_path):
+    trainer = _ppo_trainer(tmp_path, 320)
+    assert float(trainer.parts.loss.entropy_coeff) == pytest.approx(0.03, abs=1e-9)  # frame 0
+    trainer.run()  # two batches of 160 frames
+    # 0.03 + (0.01 - 0.03) * 320 / 640 = 0.02
+    assert float(trainer.parts.loss.entropy_coeff) == pytest.approx(0.02, abs=1e-9)
+    assert trainer.parts.extra_metrics() == {"entropy_coef": pytest.approx(0.02, abs=1e-9)}
+    resumed = _ppo_trainer(tmp_path, 800, "resume=true")
+    assert resumed.frames == 320
+    assert float(resumed.parts.loss.entropy_coeff) == pytest.approx(0.02, abs=1e-9)
+    resumed.run()  # 800 frames, past the anneal's 640: the end value
+    assert float(resumed.parts.loss.entropy_coeff) == pytest.approx(0.01, abs=1e-9)
+    constant = _ppo_trainer(tmp_path / "constant", 160, "algo.entropy_coef_end=null")
+    assert constant.parts.exploration is None and float(constant.parts.loss.entropy_coeff) == pytest.approx(0.03)
+
+
+@pytest.mark.parametrize(("settings", "message"), [
+    ({"entropy_coef_end": 0.0}, r"algo.entropy_coef_end needs algo.entropy_anneal_frames > 0"),
+    ({"entropy_coef_end": -0.1, "entropy_anneal_frames": 100}, r"algo.entropy_coef_end must be >= 0"),
+])
+def test_an_entropy_anneal_without_a_length_or_below_zero_is_refused(settings, message):
+    with pytest.raises(ValueError, match=message):
+        PPOSettings(**settings)
+
+
+
 # ---------------------------------------------------------------------------------------------
 # 6. algo.reward: team or individual
 # ---------------------------------------------------------------------------------------------

@@ -532,8 +532,9 @@ def test_compiled_dynamics_match_eager():
         torch.testing.assert_close(a[key], b[key], atol=1e-4, rtol=1e-4, msg=str(key))
 
 
-@pytest.mark.parametrize(("algo", "model", "num_envs", "lr"), [("ippo", "mlp", 128, 1e-3), ("qmix", "gru", 128, 1e-3)])
-def test_learning_settings_are_picked_for_the_continuous_warehouse(algo, model, num_envs, lr):
+@pytest.mark.parametrize(("algo", "model", "num_envs", "lr", "collision_penalty"),
+                         [("ippo", "mlp", 128, 1e-3, None), ("qmix", "gru", 128, 1e-3, 0.02)])
+def test_learning_settings_are_picked_for_the_continuous_warehouse(algo, model, num_envs, lr, collision_penalty):
     """``conf/tuning/continuous_warehouse_<algo>.yaml`` applies to env=continuous_warehouse (the settings that
     learned, benchmarks/README.md), within the paper's 1M steps, with the path potential and the mask."""
     from hydra import compose, initialize_config_module
@@ -548,3 +549,5 @@ def test_learning_settings_are_picked_for_the_continuous_warehouse(algo, model, 
     assert settings.train.total_frames <= 1_000_000
     assert settings.train.total_frames % settings.algo.frames_per_batch == 0
     assert settings.env.action_mask and settings.env.overrides.shaping_potential == "path"
+    # QMIX's tuning adds a collision penalty to its training reward; IPPO's leaves the env's default.
+    assert settings.env.overrides.collision_penalty == collision_penalty

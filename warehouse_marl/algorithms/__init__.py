@@ -21,7 +21,8 @@ observation -> ``(group, "action")`` + ``(group, "action_log_prob")``), :func:`m
 (observation -> ``(group, "action_value")`` -> greedy ``(group, "action")``),
 :func:`make_recurrent_q_network` (also reads ``"rnn_hidden"`` ``[*B, n, H]`` and ``"is_init"``,
 writes ``("next", "rnn_hidden")``) with :func:`recurrent_env_transforms` (``InitTracker`` and the
-hidden-state primer), and :class:`FrameEGreedy` (ε-greedy with ε a function of the frame count).
+hidden-state primer), and :class:`FrameEGreedy` (ε-greedy with ε a function of the frame count; :class:`EntropySchedule`
+is PPO's counterpart for the entropy bonus, both through :func:`linear_schedule`).
 """
 
 from warehouse_marl.algorithms import ppo, random, sac, value_decomposition  # noqa: F401  (registration)
@@ -31,10 +32,11 @@ from warehouse_marl.algorithms.base import (
     AlgorithmParts,
     EnvInfo,
     build_algorithm,
+    linear_schedule,
     needs_state,
     register,
 )
-from warehouse_marl.algorithms.ppo import build_ippo, build_mappo, make_categorical_actor
+from warehouse_marl.algorithms.ppo import EntropySchedule, build_ippo, build_mappo, make_categorical_actor
 from warehouse_marl.algorithms.recurrent import (
     RecurrentDecompositionLoss,
     make_recurrent_q_network,
@@ -56,6 +58,7 @@ __all__ = [
     "NEEDS_STATE",
     "AlgorithmParts",
     "DecompositionLoss",
+    "EntropySchedule",
     "EnvInfo",
     "FrameEGreedy",
     "RecurrentDecompositionLoss",
@@ -67,6 +70,7 @@ __all__ = [
     "build_qmix",
     "build_vdn",
     "epsilon_at",
+    "linear_schedule",
     "make_categorical_actor",
     "make_q_network",
     "make_recurrent_q_network",

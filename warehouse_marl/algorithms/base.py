@@ -68,6 +68,15 @@ class AlgorithmParts:
     after_advantages: Callable[[TensorDictBase], None] | None = None
 
 
+def linear_schedule(frames: int, start: float, end: float, anneal_frames: int) -> float:
+    """A coefficient after ``frames`` collected frames: linear from ``start`` (frame 0) to ``end``
+    (frame ``anneal_frames``), then ``end``; ``anneal_frames <= 0`` means ``end`` from the start.
+    Computed in float64 from the frame count alone, so a resumed run has its frame count's value."""
+    if anneal_frames <= 0 or frames >= anneal_frames:
+        return end
+    return start + (end - start) * frames / anneal_frames
+
+
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]
 Prepare = Callable[[TensorDictBase], TensorDictBase]
 ALGORITHMS: dict[str, Builder] = {}

@@ -8,7 +8,9 @@ Both use TorchRL's ``MultiAgentGAE`` (per-agent rewards, team-level done flags b
 agents: a truncated step bootstraps from its next observation's value, a terminated one does not)
 and, with an action mask, a ``MaskedCategorical`` actor. ``algo.reward=team`` trains every agent on
 the team reward. ``algo.advantage_scaling`` chooses how advantages are scaled before the clipped
-objective (:func:`advantage_scaler`, :func:`make_advantage_norm`; default ``batch``).
+objective (:func:`advantage_scaler`, :func:`make_advantage_norm`; default ``batch``), and
+``algo.entropy_coef_end`` with ``algo.entropy_anneal_frames`` anneals the entropy bonus linearly
+(:class:`EntropySchedule`).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from torchrl.modules.value_norm import PercentileValueNorm, RunningValueNorm, Va
 from torchrl.objectives import ValueEstimators
 from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
 
-from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register, reward_step
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, linear_schedule, register, reward_step
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, make_agent_network
 
@@ -91,6 +93,37 @@ def advantage_scaler(loss, scaling: str, reward_key) -> Callable[[TensorDictBase
     return None
 
 
+class EntropySchedule:
+    """The entropy bonus as a function of the run's frame count (the loop's ``exploration`` hook).
+
+    Linear from ``start`` to ``end`` over ``anneal_frames`` collected frames, then ``end``
+    (:func:`~warehouse_marl.algorithms.base.linear_schedule`), written into the loss's
+    ``entropy_coeff`` buffer before each batch's epochs. The coefficient depends on the frame count
+    alone, so there is no state to checkpoint: a resumed run gets its frame count's value.
+    """
+
+    def __init__(self, loss, start: float, end: float, anneal_frames: int):
+        self.loss = loss
+        self.schedule = (float(start), float(end), int(anneal_frames))
+        self.set_frames(0)
+
+    @property
+    def coefficient(self) -> float:
+        """The entropy bonus the loss uses now."""
+        return float(self.loss.entropy_coeff)
+
+    def set_frames(self, frames: int) -> None:
+        """Set the bonus for a run that has collected ``frames`` frames."""
+        self.loss.entropy_coeff.fill_(linear_schedule(int(frames), *self.schedule))
+
+    def state_dict(self) -> dict:
+        """Nothing: the bonus is a function of the frame count, which the checkpoint holds."""
+        return {}
+
+    def load_state_dict(self, state: dict) -> None:
+        """Nothing to restore (see :meth:`state_dict`)."""
+
+
 def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
     keys = env.keys
     actor = make_categorical_actor(env, model)
@@ -114,6 +147,9 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
     loss.set_keys(reward=keys.reward, action=keys.action, sample_log_prob=keys.log_prob, value=keys.state_value,
                   done=done, terminated=terminated)
     loss.make_value_estimator(ValueEstimators.MAGAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
+    schedule = None
+    if algo.entropy_coef_end is not None:
+        schedule = EntropySchedule(loss, algo.entropy_coef, algo.entropy_coef_end, algo.entropy_anneal_frames)
     return AlgorithmParts(
         loss=loss,
         collection_policy=actor,
@@ -123,6 +159,8 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         prepare=reward_step(env, algo.name, algo.reward),
         stochastic_policy=True,
         after_advantages=advantage_scaler(loss, algo.advantage_scaling, keys.reward),
+        exploration=schedule,
+        extra_metrics=(lambda: {"entropy_coef": schedule.coefficient}) if schedule else (lambda: {}),
     )
 
 

@@ -30,6 +30,7 @@ from warehouse_marl.algorithms.base import (
     AlgorithmParts,
     EnvInfo,
     chain,
+    linear_schedule,
     n_step_return_step,
     per_agent_done_step,
     register,
@@ -42,9 +43,7 @@ from warehouse_marl.modules import MonotonicMixer, make_agent_network
 def epsilon_at(frames: int, eps_start: float, eps_end: float, anneal_frames: int) -> float:
     """ε after ``frames`` collected frames: linear from ``eps_start`` (frame 0) to ``eps_end`` (frame
     ``anneal_frames``), then ``eps_end``; ``anneal_frames <= 0`` means ``eps_end`` from the start."""
-    if anneal_frames <= 0 or frames >= anneal_frames:
-        return eps_end
-    return eps_start + (eps_end - eps_start) * frames / anneal_frames
+    return linear_schedule(frames, eps_start, eps_end, anneal_frames)
 
 
 class FrameEGreedy(EGreedyModule):

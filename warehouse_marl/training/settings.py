@@ -174,6 +174,10 @@ class PPOSettings(AlgoSettings):
     minibatch_size: int = 4096
     clip_epsilon: float = 0.2
     entropy_coef: float = 0.01
+    # A linear anneal of the entropy bonus from entropy_coef (frame 0) to entropy_coef_end (frame
+    # entropy_anneal_frames), then constant; None: entropy_coef throughout.
+    entropy_coef_end: float | None = None
+    entropy_anneal_frames: int = 0
     critic_coef: float = 1.0
     gae_lambda: float = 0.95
     # How advantages are scaled before the clipped objective (see algorithms/ppo.py), measured on
@@ -192,6 +196,12 @@ class PPOSettings(AlgoSettings):
         _choice("algo", "name", self.name, {"ippo", "mappo"})
         _choice("algo", "advantage_scaling", self.advantage_scaling, {"minibatch", "batch", "running", "percentile", "none"})
         _positive("algo", epochs=self.epochs, minibatch_size=self.minibatch_size, clip_epsilon=self.clip_epsilon)
+        if self.entropy_coef_end is not None:
+            if self.entropy_coef_end < 0:
+                raise ValueError(f"algo.entropy_coef_end must be >= 0 (or null for a constant bonus), got {self.entropy_coef_end}")
+            if self.entropy_anneal_frames <= 0:
+                raise ValueError("algo.entropy_coef_end needs algo.entropy_anneal_frames > 0 (the frames over which "
+                                 f"the bonus goes from algo.entropy_coef to it), got {self.entropy_anneal_frames}")
 
 
 @dataclass

@@ -30,7 +30,7 @@ env:
     reward_type: null
     shaping: 0.1
     shaping_potential: path
-    collision_penalty: null
+    collision_penalty: 0.02
   state: native
   action_mask: true
   compile: false
@@ -45,13 +45,15 @@ algo:
   reward: team
   buffer_size: 1000000
   batch_size: 4096
-  updates_per_batch: 3
+  updates_per_batch: 8
   warmup_frames: 0
   standardise_rewards: false
   loss_function: l2
   target_update: hard
   target_update_interval: 40
   target_tau: 0.005
+  n_steps: 1
+  symmetry_augmentation: false
   double_q: true
   eps_start: 1.0
   eps_end: 0.05
@@ -65,6 +67,7 @@ algo:
   burn_in: 0
   stored_hidden: true
   td_lambda: 0.8
+  window_starts: anywhere
 model:
   name: gru
   hidden:
@@ -87,11 +90,15 @@ train:
   log_interval: 25600
   eval_interval: 102400
   eval_episodes: 32
+  eval_sampled: true
   checkpoint_interval: 256000
   keep_checkpoints: 3
   progress_bar: false
-  gif: false
+  gif: true
 seed: 1
 device: cpu
 resume: false
 run_dir: qmix_s1
+threads: 2
+experiment: default
+study: null
