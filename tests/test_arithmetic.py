@@ -421,8 +421,11 @@ def test_entropy_bonus_anneals_with_the_frame_count_and_survives_a_resume(tmp_pa
     assert float(resumed.parts.loss.entropy_coeff) == pytest.approx(0.02, abs=1e-9)
     resumed.run()  # 800 frames, past the anneal's 640: the end value
     assert float(resumed.parts.loss.entropy_coeff) == pytest.approx(0.01, abs=1e-9)
-    constant = _ppo_trainer(tmp_path / "constant", 160, "algo.entropy_coef_end=null")
-    assert constant.parts.exploration is None and float(constant.parts.loss.entropy_coeff) == pytest.approx(0.03)
+    # The checkpoint holds the loss's coefficient (0.01); a resume takes the one configured now.
+    constant = _ppo_trainer(tmp_path, 960, "resume=true", "algo.entropy_coef_end=null")
+    assert constant.frames == 800 and float(constant.parts.loss.entropy_coeff) == pytest.approx(0.03, abs=1e-9)
+    constant.run()
+    assert float(constant.parts.loss.entropy_coeff) == pytest.approx(0.03, abs=1e-9)
 
 
 @pytest.mark.parametrize(("settings", "message"), [

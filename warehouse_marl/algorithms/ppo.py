@@ -147,8 +147,11 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
     loss.set_keys(reward=keys.reward, action=keys.action, sample_log_prob=keys.log_prob, value=keys.state_value,
                   done=done, terminated=terminated)
     loss.make_value_estimator(ValueEstimators.MAGAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
-    schedule = None
-    if algo.entropy_coef_end is not None:
+    # Constant unless annealed. Set from the settings at every frame count even when constant: the
+    # loss's entropy_coeff buffer is in the checkpoint, and a resume must use the bonus configured now.
+    if algo.entropy_coef_end is None:
+        schedule = EntropySchedule(loss, algo.entropy_coef, algo.entropy_coef, 0)
+    else:
         schedule = EntropySchedule(loss, algo.entropy_coef, algo.entropy_coef_end, algo.entropy_anneal_frames)
     return AlgorithmParts(
         loss=loss,
@@ -160,7 +163,7 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         stochastic_policy=True,
         after_advantages=advantage_scaler(loss, algo.advantage_scaling, keys.reward),
         exploration=schedule,
-        extra_metrics=(lambda: {"entropy_coef": schedule.coefficient}) if schedule else (lambda: {}),
+        extra_metrics=lambda: {"entropy_coef": schedule.coefficient},
     )
 
 
