@@ -13,7 +13,7 @@ over the allowed actions) and the straight-line script of ``continuous_scripted.
     python benchmarks/continuous_learning.py --seeds 3 --algos qmix --threads 2
 
 Runs go to ``--out`` as ``<algo>_s<seed>`` (config, metrics.csv, learning curve, the final greedy GIF
-cut to every third frame at half size so that it stays under ~500 KB; checkpoints, logs and absolute
+cut to every third decision at half size so that it stays under ~500 KB; checkpoints, logs and absolute
 paths removed); a finished run directory is reused, not retrained.
 """
 
@@ -23,6 +23,7 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -56,20 +57,27 @@ def train(algo: str, seed: int, run_dir: Path, threads: int) -> None:
 
 
 def shrink_gif(path: Path, every: int = 3, scale: float = 0.5, max_bytes: int = 500_000) -> None:
-    """Rewrite the GIF at ``path`` with every ``every``-th frame at ``scale`` of its size (the same
-    frame rate per kept frame, so the episode plays at its real speed) when it is over ``max_bytes``."""
+    """Rewrite the GIF at ``path`` with every ``every``-th decision at ``scale`` of its size when it
+    is over ``max_bytes``, through :func:`~warehouse_marl.envs.video.write_video` (atomic).
+
+    The trainer's GIF merges identical consecutive frames into longer ones, so the frames are first
+    laid out on the episode's timeline (one per shortest frame duration) and the episode keeps its
+    playing time. Nearest-neighbour scaling keeps the renderer's flat colours, which GIF's LZW
+    compresses well (a smoothing filter's in-between colours tripled the size).
+    """
     from PIL import Image, ImageSequence
+
+    from warehouse_marl.envs.video import write_video
 
     if not path.is_file() or path.stat().st_size <= max_bytes:
         return
     with Image.open(path) as gif:
-        duration = gif.info.get("duration", 100)
-        frames = [frame.convert("RGB") for index, frame in enumerate(ImageSequence.Iterator(gif)) if index % every == 0]
+        timeline = [(frame.convert("RGB"), frame.info.get("duration", 100)) for frame in ImageSequence.Iterator(gif)]
+    step = min(duration for _, duration in timeline)
+    frames = [frame for frame, duration in timeline for _ in range(max(1, round(duration / step)))][::every]
     size = (max(1, round(frames[0].width * scale)), max(1, round(frames[0].height * scale)))
-    # Nearest-neighbour and no dithering keep the renderer's flat colours, which LZW compresses well.
-    frames = [frame.resize(size, Image.Resampling.NEAREST).quantize(colors=64, dither=Image.Dither.NONE)
-              for frame in frames]
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=duration * every, loop=0, optimize=True)
+    write_video([np.asarray(frame.resize(size, Image.Resampling.NEAREST)) for frame in frames], path,
+                fps=1000 / (step * every))
 
 
 def reference(policy: str, episodes: int, seed: int) -> torch.Tensor:
