@@ -428,6 +428,26 @@ def test_entropy_bonus_anneals_with_the_frame_count_and_survives_a_resume(tmp_pa
     assert float(constant.parts.loss.entropy_coeff) == pytest.approx(0.03, abs=1e-9)
 
 
+def test_a_resume_uses_the_configured_ppo_settings_not_the_checkpoints(tmp_path):
+    """TorchRL keeps clip_epsilon, critic_coeff, gamma and lambda as loss buffers, which the checkpoint
+    holds: a resume with other settings must use them, and the configured learning rate."""
+    _ppo_trainer(tmp_path, 160).run()
+    resumed = _ppo_trainer(tmp_path, 320, "resume=true", "algo.clip_epsilon=0.1", "algo.critic_coef=0.25",
+                           "algo.gamma=0.9", "algo.gae_lambda=0.5", "algo.lr=1e-5")
+    assert resumed.frames == 160
+    loss = resumed.parts.loss
+    assert float(loss.clip_epsilon) == pytest.approx(0.1)
+    assert float(loss.critic_coeff) == pytest.approx(0.25)
+    assert float(loss.value_estimator.gamma) == pytest.approx(0.9)
+    assert float(loss.value_estimator.lmbda) == pytest.approx(0.5)
+    assert [group["lr"] for group in resumed.learner.optimizer.param_groups] == [pytest.approx(1e-5)]
+    # ...while the learned state is the checkpoint's: the optimiser's step count and the weights.
+    saved = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=True)["learner"]
+    assert resumed.learner.optimizer.state_dict()["state"][0]["step"] == saved["optimizer"]["state"][0]["step"]
+    weights = {k: v for k, v in saved["loss"].items() if "params" in k}
+    assert all(torch.equal(loss.state_dict()[k], v) for k, v in weights.items())
+
+
 @pytest.mark.parametrize(("settings", "message"), [
     ({"entropy_coef_end": 0.0}, r"algo.entropy_coef_end needs algo.entropy_anneal_frames > 0"),
     ({"entropy_coef_end": -0.1, "entropy_anneal_frames": 100}, r"algo.entropy_coef_end must be >= 0"),

@@ -16,6 +16,12 @@ from warehouse_marl.training.sequence_replay import SequenceReplay
 OPTIMIZERS = {"adam": torch.optim.Adam, "rmsprop": torch.optim.RMSprop}
 # Scalars some losses report next to the terms being minimised, worth logging.
 REPORTED = ("entropy", "clip_fraction", "kl_approx", "explained_variance", "alpha")
+# TorchRL losses keep some settings as buffers, which their state_dict (and so a checkpoint)
+# holds beside the learned weights: PPO's clip_epsilon, entropy_coeff and critic_coeff, SAC's
+# alpha_init and target_entropy, every value estimator's gamma and lmbda. A resumed run uses the
+# values configured now for these (and the configured learning rate), not the checkpoint's.
+CONFIGURED_BUFFERS = frozenset({"clip_epsilon", "entropy_coeff", "critic_coeff", "alpha_init", "target_entropy",
+                                "gamma", "lmbda"})
 
 
 class Learner:
@@ -138,9 +144,16 @@ class Learner:
         return state
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore learned state (weights, optimiser moments, counters) from a checkpoint; settings
+        held in buffers (:data:`CONFIGURED_BUFFERS`) and the learning rate keep their configured values."""
         if self.parts.loss is not None:
-            self.parts.loss.load_state_dict(state["loss"])
+            configured = {key: value.clone() for key, value in self.parts.loss.state_dict().items()
+                          if key.rsplit(".", 1)[-1] in CONFIGURED_BUFFERS}
+            self.parts.loss.load_state_dict({**state["loss"], **configured})
+            learning_rates = [group["lr"] for group in self.optimizer.param_groups]
             self.optimizer.load_state_dict(state["optimizer"])
+            for group, lr in zip(self.optimizer.param_groups, learning_rates):
+                group["lr"] = lr
         self.updates = state["updates"]
         if self.parts.exploration is not None and "exploration" in state:
             # (the Trainer then sets ε from the resumed frame count: ε depends on nothing else)
