@@ -35,13 +35,18 @@ def parse_arguments(arguments: list[str]) -> dict[str, str]:
     return values
 
 
-def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | None = "", device: str | None = None,
-                        seed: int = 12345) -> dict[str, float]:
-    """Rebuild the run's policy from ``checkpoint`` and evaluate it on fresh warehouses."""
+def restore_run(checkpoint: str | Path, num_envs: int, device: str | None = None, seed: int = 12345):
+    """Rebuild a run from ``checkpoint``: its settings, its policy with the saved weights, and
+    ``num_envs`` fresh warehouses of its environment (with the run's transforms).
+
+    Returns ``(config, assembly, env)``: the :class:`~warehouse_marl.training.settings.TrainConfig`,
+    the :class:`~warehouse_marl.training.trainer.PolicyAssembly` (family, env info, algorithm parts)
+    and the env. Raises :class:`~warehouse_marl.training.checkpoint.CheckpointError` when the stored
+    configuration or weights do not fit this version.
+    """
     from warehouse_marl.envs.seam import FAMILIES
     from warehouse_marl.training.checkpoint import CheckpointError, load_checkpoint
     from warehouse_marl.training.config import TrainConfig, algo_schema_for
-    from warehouse_marl.training.episodes import evaluate_policy, record_episode
     from warehouse_marl.training.trainer import assemble, make_env
 
     payload = load_checkpoint(checkpoint)
@@ -58,15 +63,25 @@ def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | N
         raise CheckpointError(f"the configuration stored in {checkpoint} is not valid here: {error}") from None
     if device is not None:
         config.device = device
-    assembly = assemble(config, episodes, seed=seed)
-    family, info, parts = assembly.family, assembly.env_info, assembly.parts
-    env = make_env(config, family, episodes, seed=seed, transforms=parts.env_transforms)
+    assembly = assemble(config, num_envs, seed=seed)
+    env = make_env(config, assembly.family, num_envs, seed=seed, transforms=assembly.parts.env_transforms)
     try:
-        if parts.loss is not None:  # algo=random has no weights
-            parts.loss.load_state_dict(payload["learner"]["loss"])
+        if assembly.parts.loss is not None:  # algo=random has no weights
+            assembly.parts.loss.load_state_dict(payload["learner"]["loss"])
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"the weights in {checkpoint} do not fit the {config.algo.name} networks: "
                               f"{str(error).splitlines()[0]}") from None
+    return config, assembly, env
+
+
+def evaluate_checkpoint(checkpoint: str | Path, episodes: int = 32, gif: str | None = "", device: str | None = None,
+                        seed: int = 12345) -> dict[str, float]:
+    """Rebuild the run's policy from ``checkpoint`` and evaluate it on fresh warehouses."""
+    from warehouse_marl.training.episodes import evaluate_policy, record_episode
+    from warehouse_marl.training.trainer import make_env
+
+    config, assembly, env = restore_run(checkpoint, episodes, device, seed)
+    family, info, parts = assembly.family, assembly.env_info, assembly.parts
     length = family.episode_length()
     results = evaluate_policy(parts, env, info, length, assembly.stats)
     if gif is not None and gif.lower() != "none" and family.can_render:
