@@ -36,3 +36,15 @@ def test_fast_recurrent_qmix_preset_selects_its_algorithm_and_model():
 def test_value_decomposition_preset_with_an_actor_critic_algorithm_names_the_bad_key():
     with pytest.raises(Exception, match="batch_size.* not in .PPOSettings"):
         settings("algo=ippo", "experiment=paper_default")
+
+
+@pytest.mark.parametrize(("overrides", "mask"), [
+    (("algo=ippo",), True),  # the main job
+    (("algo=mappo",), True),
+    (("algo=ippo", "variant=ippo"), True),  # a study's grid entry
+    (("algo=ippo", "env=small_4ag"), False),  # measured on tiny-2ag only
+    (("algo=qmix",), False),
+    (("algo=ippo", "env.action_mask=false"), False),  # the command line wins
+])
+def test_ppo_on_tiny_2ag_gets_the_action_mask_it_was_measured_with(overrides, mask):
+    assert settings(*overrides).env.action_mask is mask
