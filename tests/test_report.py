@@ -28,7 +28,8 @@ REPS = 300  # enough for the checks; the CLI's default is 2000
 
 def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: int = 0, max_steps: int | None = 100,
               task: str = "tiny-2ag", total_frames: int = 2000, last_frames: int = 2000, evals: bool = True,
-              model: str = "mlp", experiment: str | None = None, sampled: float | None = None) -> Path:
+              model: str = "mlp", experiment: str | None = None, sampled: float | None = None,
+              action_mask: bool | None = None) -> Path:
     """A run directory as the trainer writes it: evaluations at half time (final / 2) and at the end (final;
     with ``sampled``, also a sampled-action evaluation of that value)."""
     run = root / name
@@ -36,6 +37,8 @@ def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: 
     config = {"env": {"name": task.replace("-", "_"), "family": "rware", "task": task,
                       "overrides": {"max_steps": max_steps}},
               "algo": {"name": algo}, "model": {"name": model}, "seed": seed, "train": {"total_frames": total_frames}}
+    if action_mask is not None:
+        config["env"]["action_mask"] = action_mask
     OmegaConf.save(OmegaConf.create(config), run / "config.yaml")
     if experiment:
         (run / ".hydra").mkdir()
@@ -119,6 +122,19 @@ def test_mean_iqm_and_per_seed_values(tmp_path):
     # the same input and seed give the same report
     report(tmp_path / "runs", "--out", tmp_path / "again")
     assert (tmp_path / "again" / "aggregate.csv").read_text() == (tmp_path / "out" / "aggregate.csv").read_text()
+
+
+def test_runs_with_and_without_the_action_mask_are_different_variants(tmp_path):
+    """The same algorithm with and without the action mask is two rows, never one pool of seeds."""
+    for seed, final in enumerate([1.0, 2.0]):
+        write_run(tmp_path / "runs", f"plain_s{seed}", final, algo="ippo", seed=seed, action_mask=False)
+        write_run(tmp_path / "runs", f"masked_s{seed}", 10 * final, algo="ippo", seed=seed, action_mask=True)
+    write_run(tmp_path / "runs", "old_s2", 3.0, algo="ippo", seed=2)  # a config from before the key: no mask
+    report(tmp_path / "runs", "--out", tmp_path / "out")
+    rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
+    assert set(rows) == {"ippo", "ippo+mask"}
+    assert rows["ippo"]["seeds"] == "0;1;2" and rows["ippo+mask"]["seeds"] == "0;1"
+    assert float(rows["ippo+mask"]["mean"]) == pytest.approx(15.0)
 
 
 # (b) the CI math
@@ -238,7 +254,7 @@ def test_real_quick_runs_through_the_cli(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     text = (tmp_path / "report" / "report.md").read_text()
     assert "## tiny_2ag (rware tiny-2ag), paper protocol (100-step episodes)" in text
-    assert "| ippo [quick] | 2 | " in text and "0.13 (20M steps, vanilla) |" in text
+    assert "| ippo+mask [quick] | 2 | " in text and "0.13 (20M steps, vanilla) |" in text  # the mask: IPPO on tiny-2ag
     assert (tmp_path / "report" / "curves_tiny_2ag_100steps.png").is_file()
     (row,) = read_csv(tmp_path / "report" / "aggregate.csv")
     assert row["seeds"] == "0;1" and row["final_frames_min"] == "1920" and row["cut_short_seeds"] == ""

@@ -58,11 +58,16 @@ class Run:
     last_frames: int
     wall_time: float | None
     curve: tuple[tuple[int, float], ...]
+    action_mask: bool = False  # the run's env.action_mask: the policy chose among the allowed actions only
 
     @property
     def variant(self) -> str:
-        """The algorithm variant: ``algo`` (+ ``model`` unless mlp) (+ ``[experiment]``), e.g. ``qmix+gru [quick]``."""
+        """The algorithm variant: ``algo`` (+ ``model`` unless mlp) (+ ``mask`` with the action mask)
+        (+ ``[experiment]``), e.g. ``qmix+gru [quick]``, ``ippo+mask``. The mask is part of the name
+        because it changes what is learned: runs with and without it are different variants."""
         name = self.algo if self.model == "mlp" else f"{self.algo}+{self.model}"
+        if self.action_mask:
+            name += "+mask"
         return f"{name} [{self.experiment}]" if self.experiment else name
 
     @property
@@ -174,6 +179,7 @@ def load_run(path: Path) -> Run:
         last_frames=int(max(row["frames"] for row in rows)),
         wall_time=wall_times[-1] if wall_times else None,
         curve=tuple((frames, value) for frames, (value, *_) in sorted(evals.items())),
+        action_mask=bool(OmegaConf.select(config, "env.action_mask", default=False)),
     )
 
 

@@ -1,0 +1,10 @@
+- variant=random
+- env=tiny_2ag
+- seed=2
+- study=paper
+- study.protocol=paper
+- study.frames=2000000
+- study.seeds=3
+- threads=1
+- algo.num_envs=500
+- algo.frames_per_batch=50000
