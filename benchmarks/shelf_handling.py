@@ -42,15 +42,16 @@ def shelf_handling(policy, env, steps: int, exploration: ExplorationType) -> dic
     base = _rware_env(env)
     shares = torch.zeros(3)  # empty, carrying requested, carrying unrequested
     pick_ups = put_downs = deliveries = 0.0
+    state = base.get_state()
     with set_exploration_type(exploration):
         for _ in range(steps):
-            state = base.get_state()
             carrying, queue = state["agent_carrying"], state["request_queue"]  # [B, n], [B, R]
             requested = (carrying.unsqueeze(-1) == queue.unsqueeze(1)).any(-1)
             empty = carrying < 0
             shares += torch.stack([empty.sum(), (~empty & requested).sum(), (~empty & ~requested).sum()]).float()
             td = env.step(policy(td))
-            after = base.get_state()["agent_carrying"]
+            state = base.get_state()  # the next step's state too: read once per step
+            after = state["agent_carrying"]
             pick_ups += float(((carrying < 0) & (after >= 0)).sum())
             put_downs += float(((carrying >= 0) & (after < 0)).sum())
             deliveries += float(td.get(("next", "stats", "deliveries")).sum())

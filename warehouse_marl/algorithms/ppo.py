@@ -147,8 +147,8 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
     loss.set_keys(reward=keys.reward, action=keys.action, sample_log_prob=keys.log_prob, value=keys.state_value,
                   done=done, terminated=terminated)
     loss.make_value_estimator(ValueEstimators.MAGAE, gamma=algo.gamma, lmbda=algo.gae_lambda)
-    # Constant unless annealed. Set from the settings at every frame count even when constant: the
-    # loss's entropy_coeff buffer is in the checkpoint, and a resume must use the bonus configured now.
+    # One schedule, constant unless annealed, so that every run logs its entropy_coef (a resume keeps
+    # the configured bonus through the learner's CONFIGURED_BUFFERS either way).
     if algo.entropy_coef_end is None:
         schedule = EntropySchedule(loss, algo.entropy_coef, algo.entropy_coef, 0)
     else:
