@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 from tensordict import TensorDict
 from torchrl.collectors import Collector
@@ -183,12 +184,15 @@ def test_burn_in_steps_get_no_gradient():
     assert obs.grad[:, 3:].abs().sum() > 0
 
 
-def test_fused_sequence_equals_step_by_step():
+@pytest.mark.parametrize("starts", [[(0, 0), (0, 3), (1, 5)], [(0, 0)], []],
+                         ids=["episode starts inside", "starts only at step 0", "no starts"])
+def test_fused_sequence_equals_step_by_step(starts):
     gru = MultiAgentGRU(4, 6)
     x = torch.randn(2, 7, 3, 4)
     hidden0 = torch.randn(2, 3, 6)
     is_init = torch.zeros(2, 7, 1, dtype=torch.bool)
-    is_init[0, 0] = is_init[0, 3] = is_init[1, 5] = True
+    for sequence, step in starts:
+        is_init[sequence, step] = True
     fused = gru.sequence(x, is_init, hidden0)
     h, steps = hidden0, []
     for t in range(7):

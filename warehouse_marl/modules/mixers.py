@@ -64,9 +64,11 @@ class MonotonicMixer(Mixer):
     def mix(self, chosen_action_value: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         batch = chosen_action_value.shape[:-2]
         s = self.encoder(state).reshape(-1, self.state_dim)
-        q = chosen_action_value.reshape(-1, 1, self.n_agents)
+        q = chosen_action_value.reshape(-1, self.n_agents, 1)
         w1 = self.hyper_w1(s).abs().view(-1, self.n_agents, self.embed_dim)
-        hidden = nn.functional.elu(torch.bmm(q, w1) + self.hyper_b1(s).unsqueeze(1))
-        w2 = self.hyper_w2(s).abs().view(-1, self.embed_dim, 1)
-        total = torch.bmm(hidden, w2) + self.value(s).view(-1, 1, 1)
+        # Per-sample products of [n] x [n, embed] and [embed] x [embed]: multiply-and-sum instead of
+        # torch.bmm, whose tiny per-sample matrices cost twice as much on CPU (forward and backward).
+        hidden = nn.functional.elu((q * w1).sum(-2) + self.hyper_b1(s))
+        w2 = self.hyper_w2(s).abs()
+        total = (hidden * w2).sum(-1, keepdim=True) + self.value(s)
         return total.view(*batch, 1)

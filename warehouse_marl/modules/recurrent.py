@@ -2,8 +2,9 @@
 
 Collection runs one GRU step per environment step (the hidden state travels in the TensorDict and
 is zeroed where ``is_init`` is set); training runs one fused ``torch.nn.GRU`` call over whole
-sequences, splitting them at episode starts so that no hidden state crosses an episode boundary.
-There is no Python loop over time steps in either.
+sequences, splitting them at episode starts so that no hidden state crosses an episode boundary
+(windows with no episode start after their first step, e.g. windows that tile episodes, run as
+they are). There is no Python loop over time steps in either.
 """
 
 from __future__ import annotations
@@ -39,6 +40,11 @@ class MultiAgentGRU(nn.Module):
         n_seq, length, n_agents, features = x.shape
         starts = is_init.reshape(n_seq, length).clone()
         first_is_init = starts[:, 0].clone()
+        initial = torch.where(first_is_init[:, None, None], 0.0, hidden0)  # [N, n, H]
+        if not starts[:, 1:].any():  # every sequence is one segment (e.g. windows that tile episodes)
+            out, _ = self.gru(x.transpose(1, 2).reshape(n_seq * n_agents, length, features),
+                              initial.reshape(1, n_seq * n_agents, self.hidden_size).contiguous())
+            return out.reshape(n_seq, n_agents, length, self.hidden_size).transpose(1, 2)
         starts[:, 0] = True  # every sequence begins a segment (from hidden0 unless it is an episode start)
         flat_starts = starts.reshape(-1)
         segment = flat_starts.long().cumsum(0) - 1  # [N*T] segment of each step
@@ -49,12 +55,11 @@ class MultiAgentGRU(nn.Module):
         # Pad each segment to the longest; padding sits after the real steps, so it never affects them.
         padded = x.new_zeros(n_segments, longest, n_agents, features)
         padded[segment, position] = x.reshape(n_seq * length, n_agents, features)
-        initial = x.new_zeros(n_segments, n_agents, self.hidden_size)
+        segment_initial = x.new_zeros(n_segments, n_agents, self.hidden_size)
         sequence_starts = torch.arange(n_seq, device=x.device) * length
-        first_segment = segment[sequence_starts]
-        initial[first_segment] = torch.where(first_is_init[:, None, None], 0.0, hidden0)
+        segment_initial[segment[sequence_starts]] = initial
         out, _ = self.gru(padded.transpose(1, 2).reshape(n_segments * n_agents, longest, features),
-                          initial.reshape(1, n_segments * n_agents, self.hidden_size).contiguous())
+                          segment_initial.reshape(1, n_segments * n_agents, self.hidden_size).contiguous())
         out = out.reshape(n_segments, n_agents, longest, self.hidden_size).transpose(1, 2)
         return out[segment, position].reshape(n_seq, length, n_agents, self.hidden_size)
 
