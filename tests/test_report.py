@@ -29,7 +29,7 @@ REPS = 300  # enough for the checks; the CLI's default is 2000
 def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: int = 0, max_steps: int | None = 100,
               task: str = "tiny-2ag", total_frames: int = 2000, last_frames: int = 2000, evals: bool = True,
               model: str = "mlp", experiment: str | None = None, sampled: float | None = None,
-              action_mask: bool | None = None) -> Path:
+              action_mask: bool | None = None, study_variant: str | None = None) -> Path:
     """A run directory as the trainer writes it: evaluations at half time (final / 2) and at the end (final;
     with ``sampled``, also a sampled-action evaluation of that value)."""
     run = root / name
@@ -39,6 +39,8 @@ def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: 
               "algo": {"name": algo}, "model": {"name": model}, "seed": seed, "train": {"total_frames": total_frames}}
     if action_mask is not None:
         config["env"]["action_mask"] = action_mask
+    if study_variant is not None:
+        config["study"] = {"variant": study_variant}
     OmegaConf.save(OmegaConf.create(config), run / "config.yaml")
     if experiment:
         (run / ".hydra").mkdir()
@@ -135,6 +137,24 @@ def test_runs_with_and_without_the_action_mask_are_different_variants(tmp_path):
     assert set(rows) == {"ippo", "ippo+mask"}
     assert rows["ippo"]["seeds"] == "0;1;2" and rows["ippo+mask"]["seeds"] == "0;1"
     assert float(rows["ippo+mask"]["mean"]) == pytest.approx(15.0)
+
+
+def test_a_study_variant_with_its_own_settings_is_its_own_variant(tmp_path):
+    """Two study variants on one preset (qmix_gru_fast, and qmix_gru_fast_4x32 which overrides its
+    updates) are two rows; variants named only by algorithm, model and preset keep the preset's label."""
+    for seed, final in enumerate([1.0, 2.0]):
+        write_run(tmp_path / "runs", f"fast_s{seed}", final, model="gru", seed=seed, experiment="qmix_gru_fast",
+                  study_variant="qmix_gru_fast")
+        write_run(tmp_path / "runs", f"split_s{seed}", 3 * final, model="gru", seed=seed, experiment="qmix_gru_fast",
+                  study_variant="qmix_gru_fast_4x32")
+        write_run(tmp_path / "runs", f"default_s{seed}", 0.0, model="gru", seed=seed, experiment="paper_default",
+                  study_variant="qmix_gru_paper_default")
+        write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, study_variant="ippo")
+    report(tmp_path / "runs", "--out", tmp_path / "out")
+    rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
+    assert set(rows) == {"qmix+gru [qmix_gru_fast]", "qmix+gru [qmix_gru_fast_4x32]", "qmix+gru [paper_default]", "ippo"}
+    assert float(rows["qmix+gru [qmix_gru_fast_4x32]"]["mean"]) == pytest.approx(4.5)
+    assert float(rows["qmix+gru [qmix_gru_fast]"]["mean"]) == pytest.approx(1.5)
 
 
 # (b) the CI math

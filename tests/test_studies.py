@@ -173,12 +173,25 @@ def test_study_protocols_set_the_episode_length_and_the_budget():
 def test_every_paper_variant_composes_into_its_algorithm():
     config = compose_config("study=paper", "run_dir=unused", hydra_config=True)
     variants = str(config.hydra.sweeper.params.variant).split(",")
-    assert variants == ["random", "ippo", "mappo", "iql", "vdn", "masac", "qmix_gru_fast", "qmix_gru_paper_default",
+    assert variants == ["random", "ippo", "mappo", "iql", "vdn", "masac", "qmix_gru_fast_4x32", "qmix_gru_paper_default",
                         "qmix_gru_paper_optimized"]
     assert str(config.hydra.sweeper.params.env).split(",") == ["tiny_2ag", "small_4ag", "medium_6ag"]
     for variant in variants:
         algo = settings("study=paper", f"variant={variant}").algo.name
         assert algo == variant.split("_")[0]
+
+
+def test_the_4x32_variant_splits_the_replay_of_qmix_gru_fast_into_four_updates():
+    fast = settings("study=paper", "variant=qmix_gru_fast")
+    split = settings("study=paper", "variant=qmix_gru_fast_4x32")
+    assert (split.algo.name, split.model.name) == ("qmix", "gru")
+    assert (split.algo.updates_per_batch, split.algo.sequences_per_update) == (4, 32)
+    # the same replayed steps per collected frame; the target refreshed every 50 batches (32k frames), not 200
+    assert (split.algo.updates_per_batch * split.algo.sequences_per_update
+            == fast.algo.updates_per_batch * fast.algo.sequences_per_update)
+    assert split.algo.target_update_interval // split.algo.updates_per_batch * split.algo.frames_per_batch == 32_000
+    assert fast.algo.target_update_interval // fast.algo.updates_per_batch * fast.algo.frames_per_batch == 128_000
+    assert split.env.action_mask and split.env.state == "concat" and split.algo.window_starts == "episode"
 
 
 def test_the_continuous_study_grid():

@@ -34,6 +34,6 @@ hydra:
     params:
       # Cheapest first: a study stopped early has every variant but the costly QMIX+GRU runs (with
       # the paper's replay batches of 16k / 32k steps per update), which a rerun then resumes.
-      variant: random,ippo,mappo,iql,vdn,masac,qmix_gru_fast,qmix_gru_paper_default,qmix_gru_paper_optimized
+      variant: random,ippo,mappo,iql,vdn,masac,qmix_gru_fast_4x32,qmix_gru_paper_default,qmix_gru_paper_optimized
       env: tiny_2ag,small_4ag,medium_6ag
       seed: range(0,${study.seeds})

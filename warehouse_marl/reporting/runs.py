@@ -59,16 +59,30 @@ class Run:
     wall_time: float | None
     curve: tuple[tuple[int, float], ...]
     action_mask: bool = False  # the run's env.action_mask: the policy chose among the allowed actions only
+    study_variant: str | None = None  # the study grid entry (config ``study.variant``) that made the run
 
     @property
     def variant(self) -> str:
         """The algorithm variant: ``algo`` (+ ``model`` unless mlp) (+ ``mask`` with the action mask)
-        (+ ``[experiment]``), e.g. ``qmix+gru [quick]``, ``ippo+mask``. The mask is part of the name
-        because it changes what is learned: runs with and without it are different variants."""
+        (+ ``[experiment]``, or ``[study variant]`` when that names more than algorithm, model and
+        preset), e.g. ``qmix+gru [quick]``, ``ippo+mask``, ``qmix+gru+mask [qmix_gru_fast_4x32]``. The
+        mask is part of the name because it changes what is learned, and so is a study variant that
+        adds its own settings to a preset: such runs are different variants, never one pool of seeds."""
         name = self.algo if self.model == "mlp" else f"{self.algo}+{self.model}"
         if self.action_mask:
             name += "+mask"
-        return f"{name} [{self.experiment}]" if self.experiment else name
+        label = self.experiment
+        if self.study_variant and self.study_variant not in self._names_of_algorithm_and_preset():
+            label = self.study_variant
+        return f"{name} [{label}]" if label else name
+
+    def _names_of_algorithm_and_preset(self) -> set[str]:
+        """Study variant names that select only the algorithm, model and preset (``ippo``,
+        ``qmix_gru``, ``qmix_gru_fast``, ``qmix_gru_paper_default``): their runs keep the preset's label."""
+        stems = {self.algo, f"{self.algo}_{self.model}"}
+        if self.experiment:
+            stems |= {f"{stem}_{self.experiment}" for stem in stems} | {self.experiment}
+        return stems
 
     @property
     def protocol(self) -> str:
@@ -180,6 +194,7 @@ def load_run(path: Path) -> Run:
         wall_time=wall_times[-1] if wall_times else None,
         curve=tuple((frames, value) for frames, (value, *_) in sorted(evals.items())),
         action_mask=bool(OmegaConf.select(config, "env.action_mask", default=False)),
+        study_variant=OmegaConf.select(config, "study.variant", default=None),
     )
 
 
