@@ -1,0 +1,8 @@
+- variant=qmix_gru_paper_default
+- env=tiny_2ag
+- seed=1
+- study=paper
+- study.protocol=paper
+- study.seeds=3
+- threads=1
+- study.frames=2000000
