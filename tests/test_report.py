@@ -152,7 +152,8 @@ def test_a_study_variant_with_its_own_settings_is_its_own_variant(tmp_path):
         write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, study_variant="ippo")
     report(tmp_path / "runs", "--out", tmp_path / "out")
     rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
-    assert set(rows) == {"qmix+gru [qmix_gru_fast]", "qmix+gru [qmix_gru_fast_4x32]", "qmix+gru [paper_default]", "ippo"}
+    assert set(rows) == {"qmix+gru [qmix_gru_fast]", "qmix+gru [qmix_gru_fast_4x32]", "qmix+gru [paper_default]",
+                         "ippo"}
     assert float(rows["qmix+gru [qmix_gru_fast_4x32]"]["mean"]) == pytest.approx(4.5)
     assert float(rows["qmix+gru [qmix_gru_fast]"]["mean"]) == pytest.approx(1.5)
 
@@ -212,6 +213,9 @@ def test_probability_of_improvement(tmp_path):
 def test_paper_number_only_under_the_papers_protocol(tmp_path):
     assert paper_figure("tiny-2ag", 100, "qmix").team_return == 3.25
     assert paper_figure("tiny-2ag", 500, "qmix") is None and paper_figure("tiny-2ag", 100, "vdn") is None
+    # the paper's QMIX figures are its optimized settings: its default preset has none beside it
+    assert paper_figure("tiny-2ag", 100, "qmix", "paper_default") is None
+    assert paper_figure("tiny-2ag", 100, "qmix", "qmix_gru_fast").team_return == 3.25
     write_run(tmp_path / "runs", "qmix_100", 3.0, max_steps=100)
     write_run(tmp_path / "runs", "qmix_500", 9.0, max_steps=None)  # null: rware's default 500
     write_run(tmp_path / "runs", "gru_100", 2.0, model="gru")

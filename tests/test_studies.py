@@ -173,8 +173,8 @@ def test_study_protocols_set_the_episode_length_and_the_budget():
 def test_every_paper_variant_composes_into_its_algorithm():
     config = compose_config("study=paper", "run_dir=unused", hydra_config=True)
     variants = str(config.hydra.sweeper.params.variant).split(",")
-    assert variants == ["random", "ippo", "mappo", "iql", "vdn", "masac", "qmix_gru_fast_4x32", "qmix_gru_paper_default",
-                        "qmix_gru_paper_optimized"]
+    assert variants == ["random", "ippo", "mappo", "iql", "vdn", "masac", "qmix_gru_fast_4x32",
+                        "qmix_gru_paper_default", "qmix_gru_paper_optimized"]
     assert str(config.hydra.sweeper.params.env).split(",") == ["tiny_2ag", "small_4ag", "medium_6ag"]
     for variant in variants:
         algo = settings("study=paper", f"variant={variant}").algo.name

@@ -142,7 +142,7 @@ def aggregate(runs: list[Run], reps: int = 2000, seed: int = 0) -> list[Section]
             variants.append(VariantSummary(
                 variant=name, runs=variant_runs,
                 iqm=bootstrap(_iqm, scores, reps, seed), mean=bootstrap(_mean, scores, reps, seed),
-                paper=paper_figure(first.env_task, first.episode_length, first.algo)))
+                paper=paper_figure(first.env_task, first.episode_length, first.algo, first.experiment)))
         variants.sort(key=lambda v: (-v.iqm.value, v.variant))
         first = section_runs[0]
         section = Section(first.env_name, first.env_family, first.env_task, first.episode_length, variants)

@@ -1,8 +1,9 @@
 """The paper's published RWARE figures (final team return), to show next to ours.
 
 A figure applies to a run only under the same protocol: same task id (``env.task``), same episode
-length and same algorithm (``algo.name``; the model and experiment preset are not matched). The
-paper's protocol is 100-step episodes, so a run with rware's default 500-step episodes gets none.
+length and same algorithm (``algo.name``; the model is not matched, and the preset only where a
+figure names presets it does not describe). The paper's protocol is 100-step episodes, so a run
+with rware's default 500-step episodes gets none.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ class PaperFigure:
     team_return: float
     steps: int | None = None
     note: str = ""
+    # Presets whose runs this figure does not describe (the paper's QMIX figures are its "optimized"
+    # settings; its default ones, experiment=paper_default, have no published number).
+    not_for_presets: tuple[str, ...] = ()
 
     def describe(self) -> str:
         """E.g. ``"3.25 (20M steps)"``."""
@@ -30,20 +34,20 @@ class PaperFigure:
 
 
 PAPER_FIGURES = (
-    PaperFigure("tiny-2ag", 100, "qmix", 3.25, steps=20_000_000),
-    PaperFigure("small-4ag", 100, "qmix", 2.10),
-    PaperFigure("medium-6ag", 100, "qmix", 1.45),
+    PaperFigure("tiny-2ag", 100, "qmix", 3.25, steps=20_000_000, not_for_presets=("paper_default",)),
+    PaperFigure("small-4ag", 100, "qmix", 2.10, not_for_presets=("paper_default",)),
+    PaperFigure("medium-6ag", 100, "qmix", 1.45, not_for_presets=("paper_default",)),
     PaperFigure("tiny-2ag", 100, "ippo", 0.13, steps=20_000_000, note="vanilla"),
     PaperFigure("tiny-2ag", 100, "random", 0.05),
     PaperFigure("small-4ag", 100, "random", 0.02),
 )
 
 
-def paper_figure(task: str, episode_length: int | None, algo: str) -> PaperFigure | None:
-    """The paper's figure for this task, protocol and algorithm, or None."""
+def paper_figure(task: str, episode_length: int | None, algo: str, experiment: str | None = None) -> PaperFigure | None:
+    """The paper's figure for this task, protocol, algorithm (and preset), or None."""
     for figure in PAPER_FIGURES:
         if (figure.task, figure.episode_length, figure.algo) == (task, episode_length, algo):
-            return figure
+            return None if experiment in figure.not_for_presets else figure
     return None
 
 
