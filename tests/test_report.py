@@ -158,6 +158,30 @@ def test_a_study_variant_with_its_own_settings_is_its_own_variant(tmp_path):
     assert float(rows["qmix+gru [qmix_gru_fast]"]["mean"]) == pytest.approx(1.5)
 
 
+
+def test_one_variant_at_two_budgets_is_two_rows_and_a_run_cut_short_stays_with_its_budget(tmp_path):
+    """random at 2M and at 5M steps in one section are two rows named by budget; a run stopped
+    before its budget counts with that budget's runs; a variant at one budget keeps its plain name."""
+    for seed in range(2):
+        write_run(tmp_path / "runs", f"short_s{seed}", 1.0, algo="random", seed=seed,
+                  total_frames=2_000_000, last_frames=2_000_000)
+        write_run(tmp_path / "runs", f"long_s{seed}", 3.0, algo="random", seed=seed,
+                  total_frames=4_992_000, last_frames=4_992_000)
+        write_run(tmp_path / "runs", f"ippo_s{seed}", 2.0, algo="ippo", seed=seed, total_frames=30_000,
+                  last_frames=30_000)
+    write_run(tmp_path / "runs", "long_s2", 5.0, algo="random", seed=2, total_frames=4_992_000,
+              last_frames=1_000_000)  # cut short
+    report(tmp_path / "runs", "--out", tmp_path / "out")
+    rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
+    assert set(rows) == {"random (2.00M steps)", "random (4.99M steps)", "ippo"}
+    assert rows["random (2.00M steps)"]["seeds"] == "0;1"
+    assert rows["random (4.99M steps)"]["seeds"] == "0;1;2"
+    assert float(rows["random (4.99M steps)"]["mean"]) == pytest.approx(11 / 3)
+    assert float(rows["random (2.00M steps)"]["mean"]) == pytest.approx(1.0)
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "| random (4.99M steps) |" in text and "| random (2.00M steps) |" in text
+
+
 # (b) the CI math
 @pytest.mark.parametrize("statistic", [np.mean, iqm], ids=["mean", "iqm"])
 def test_rliable_ci_matches_a_numpy_stratified_bootstrap(statistic):

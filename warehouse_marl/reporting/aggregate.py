@@ -135,7 +135,7 @@ def aggregate(runs: list[Run], reps: int = 2000, seed: int = 0) -> list[Section]
     by_section = _group(runs, lambda run: (run.env_name, run.episode_length or 0))
     for _, section_runs in sorted(by_section.items(), key=lambda item: item[0]):
         variants = []
-        for name, variant_runs in _group(section_runs, lambda run: run.variant).items():
+        for name, variant_runs in _variant_groups(section_runs).items():
             variant_runs = sorted(variant_runs, key=lambda run: (run.seed, str(run.path)))
             scores = np.array([[run.final_return] for run in variant_runs])
             first = variant_runs[0]
@@ -217,6 +217,32 @@ def _curve(variant: VariantSummary, reps: int, seed: int) -> Curve:
     values = np.array([[dict(run.curve)[frames] for frames in common] for run in variant.runs])
     mean, low, high = bootstrap_arrays(lambda s: _rliable()[1].aggregate_mean(s), values[:, None, :], reps, seed)
     return Curve(variant.variant, common, mean.tolist(), low.tolist(), high.tolist())
+
+
+def _variant_groups(section_runs: list[Run]) -> dict[str, list[Run]]:
+    """A section's runs by variant, and by frame budget where one variant ran at several: runs of
+    ``random`` at 2M and at 5M steps are two rows, ``random (2.00M steps)`` and ``random (4.99M
+    steps)``, never one pool of seeds (a budget is part of what was measured). A variant run at one
+    budget keeps its plain name. The budget is ``train.total_frames``, so a run cut short stays with
+    the runs of its budget (and is marked as cut short)."""
+    groups = {}
+    for name, variant_runs in _group(section_runs, lambda run: run.variant).items():
+        by_budget = _group(variant_runs, lambda run: run.total_frames)
+        if len(by_budget) == 1:
+            groups[name] = variant_runs
+            continue
+        for budget, budget_runs in sorted(by_budget.items(), key=lambda item: item[0] or 0):
+            groups[f"{name} ({budget_label(budget)})"] = budget_runs
+    return groups
+
+
+def budget_label(total_frames: int | None) -> str:
+    """``4,992,000`` -> ``4.99M steps``, ``30,000`` -> ``30k steps``; None -> ``budget unknown``."""
+    if total_frames is None:
+        return "budget unknown"
+    if total_frames >= 1_000_000:
+        return f"{total_frames / 1e6:.2f}M steps"
+    return f"{total_frames / 1e3:.0f}k steps"
 
 
 def _group(runs: list[Run], key: Callable[[Run], object]) -> dict:

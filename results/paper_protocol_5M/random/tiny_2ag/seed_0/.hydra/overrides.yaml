@@ -1,0 +1,8 @@
+- variant=random
+- env=tiny_2ag
+- seed=0
+- study=paper
+- study.protocol=paper
+- study.frames=4992000
+- study.seeds=3
+- threads=1
