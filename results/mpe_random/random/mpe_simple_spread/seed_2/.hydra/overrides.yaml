@@ -1,0 +1,7 @@
+- variant=random
+- env=mpe_simple_spread
+- seed=2
+- study=mpe
+- study.frames=200000
+- threads=1
+- train.eval_episodes=100
