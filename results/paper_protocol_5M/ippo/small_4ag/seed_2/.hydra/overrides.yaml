@@ -1,0 +1,9 @@
+- variant=ippo
+- env=small_4ag
+- seed=2
+- study=paper
+- study.protocol=paper
+- study.frames=4992000
+- study.seeds=3
+- threads=1
+- env.action_mask=True
