@@ -158,7 +158,6 @@ def test_a_study_variant_with_its_own_settings_is_its_own_variant(tmp_path):
     assert float(rows["qmix+gru [qmix_gru_fast]"]["mean"]) == pytest.approx(1.5)
 
 
-
 def test_one_variant_at_two_budgets_is_two_rows_and_a_run_cut_short_stays_with_its_budget(tmp_path):
     """random at 2M and at 5M steps in one section are two rows named by budget; a run stopped
     before its budget counts with that budget's runs; a variant at one budget keeps its plain name."""

@@ -231,7 +231,7 @@ def _variant_groups(section_runs: list[Run]) -> dict[str, list[Run]]:
         if len(by_budget) == 1:
             groups[name] = variant_runs
             continue
-        for budget, budget_runs in sorted(by_budget.items(), key=lambda item: item[0] or 0):
+        for budget, budget_runs in by_budget.items():  # (aggregate sorts the rows)
             groups[f"{name} ({budget_label(budget)})"] = budget_runs
     return groups
 
