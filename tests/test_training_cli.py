@@ -85,6 +85,7 @@ def test_mistyped_key_names_the_valid_ones(tmp_path):
     ("env.task=tiny-2agg", "Unknown task 'tiny-2agg'. Did you mean 'tiny-2ag'"),
     ("algo.lr=fast", "Value 'fast' of type 'str' could not be converted to Float"),
     ("logger.backends=[csv,mlflow]", "logger.backends='mlflow' is not valid"),
+    ("train.stop_after_minutes=0", "train.stop_after_minutes must be a positive number of minutes"),
 ])
 def test_bad_values_fail_at_start(override, message, tmp_path):
     result = train(override, f"hydra.run.dir={tmp_path / 'x'}", cwd=tmp_path, check=False)
@@ -222,6 +223,23 @@ def test_resume_after_a_kill(tmp_path):
     frames = [float(row["frames"]) for row in rows]
     assert frames == sorted(frames) and frames[-1] == 64000, "metrics must continue, not restart"
     assert len(frames) == len(set(frames)) + 1, "only the final evaluation row shares a frame count"
+
+
+def test_a_run_stopped_by_its_time_limit_is_evaluated_at_the_cut_and_resumes(tmp_path):
+    run_dir = tmp_path / "budget"
+    args = ["algo=ippo", "env=easy_corridor", "algo.num_envs=16", "algo.frames_per_batch=640",
+            "algo.minibatch_size=320", "train.total_frames=3200", "train.log_interval=640",
+            "train.checkpoint_interval=1280", "train.eval_interval=1000000", "train.eval_episodes=2",
+            "train.progress_bar=false", "train.gif=false", f"hydra.run.dir={run_dir}"]
+    # 6 ms: every batch takes longer, so the run stops after its first one
+    cut = train(*args, "train.stop_after_minutes=0.0001", cwd=tmp_path)
+    assert "train.stop_after_minutes=0.0001 reached at 640 of 3,200 frames" in cut.stderr
+    assert load_checkpoint(run_dir / "checkpoints" / "last.pt")["frames"] == 640
+    rows = read_metrics(run_dir)
+    assert float(rows[-1]["frames"]) == 640 and rows[-1]["eval/team_return"], "evaluated at the cut"
+    train(*args, "resume=true", cwd=tmp_path)
+    assert load_checkpoint(run_dir / "checkpoints" / "last.pt")["frames"] == 3200
+    assert float(read_metrics(run_dir)[-1]["frames"]) == 3200
 
 
 def test_configs_ship_inside_the_wheel(tmp_path):

@@ -6,6 +6,7 @@ Every algorithm runs through :class:`Trainer`; they differ only in the
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -260,9 +261,20 @@ class Trainer:
                 paused += time.perf_counter() - pause_start
                 if self.frames >= config.train.total_frames:
                     break
+                if self._out_of_time():
+                    print(f"train.stop_after_minutes={config.train.stop_after_minutes} reached at {self.frames:,} "
+                          f"of {config.train.total_frames:,} frames: evaluating and saving; resume=true continues "
+                          f"this run", file=sys.stderr)
+                    break
         finally:
             self._tick()
             collector.shutdown()
+
+    def _out_of_time(self) -> bool:
+        """True once this invocation has trained for ``train.stop_after_minutes`` (time before a resume
+        does not count: the limit is this process's budget)."""
+        limit = self.config.train.stop_after_minutes
+        return limit is not None and time.perf_counter() - self._started >= 60 * limit
 
     def _set_exploration(self) -> None:
         """Give the exploration module (if any) the run's frame count: ε is a function of it alone."""
