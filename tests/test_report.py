@@ -351,6 +351,19 @@ def test_readme_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
     assert readme.read_text() == text
 
 
+def test_readme_row_of_a_cut_run_names_the_budget_it_fell_short_of(tmp_path, monkeypatch):
+    from warehouse_marl.reporting.readme import BEGIN, END
+
+    monkeypatch.chdir(tmp_path)
+    write_run(tmp_path / "runs", "iql_s0", 2.0, algo="iql", seed=0)
+    write_run(tmp_path / "runs", "iql_s1", 1.0, algo="iql", seed=1, last_frames=1000)  # cut: 1000 of 2000
+    (tmp_path / "README.md").write_text(f"{BEGIN}\n{END}\n")
+    report("runs", "--out", "report", "--readme", "README.md")
+    (row,) = [line for line in (tmp_path / "README.md").read_text().splitlines() if "| iql |" in line]
+    assert "| 2.00, 1.00 † |" in row and "| 1,000–2,000 of 2,000 † |" in row
+    assert "† a run cut short of its `train.total_frames`" in (tmp_path / "README.md").read_text()
+
+
 def test_readme_without_its_markers_is_refused_untouched(tmp_path, capsys):
     from warehouse_marl.reporting.readme import BEGIN, END
 

@@ -50,6 +50,9 @@ def _row(section: Section, variant: VariantSummary) -> str:
     per_seed = ", ".join(f"{run.final_return:.2f}" + (" †" if run.cut_short else "") for run in variant.runs)
     frames = sorted({run.final_frames for run in variant.runs})
     frames_text = _millions(frames[0]) if len(frames) == 1 else f"{_millions(frames[0])}–{_millions(frames[-1])}"
+    budgets = sorted({run.total_frames for run in variant.runs if run.cut_short})
+    if budgets:  # a cut run's frames say what it fell short of
+        frames_text += " of " + "/".join(_millions(budget) for budget in budgets) + " †"
     sampled = "—" if variant.sampled_mean is None else f"{variant.sampled_mean:.2f}"
     paper = variant.paper.describe() if variant.paper else "—"
     cells = [section.env_name, section.protocol, variant.variant, str(len(variant.runs)), f"**{variant.mean.describe()}**",
