@@ -4,6 +4,7 @@ that skip finished runs and resume interrupted ones, and results/ without machin
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import subprocess
 import sys
@@ -192,6 +193,17 @@ def test_the_4x32_variant_splits_the_replay_of_qmix_gru_fast_into_four_updates()
     assert split.algo.target_update_interval // split.algo.updates_per_batch * split.algo.frames_per_batch == 32_000
     assert fast.algo.target_update_interval // fast.algo.updates_per_batch * fast.algo.frames_per_batch == 128_000
     assert split.env.action_mask and split.env.state == "concat" and split.algo.window_starts == "episode"
+
+
+def test_the_eps50k_ablation_is_the_4x32_variant_with_the_paper_default_schedule():
+    split = settings("study=paper", "variant=qmix_gru_fast_4x32")
+    short = settings("study=paper", "variant=qmix_gru_fast_4x32_eps50k")
+    default = settings("study=paper", "variant=qmix_gru_paper_default")
+    assert short.algo.eps_anneal_frames == default.algo.eps_anneal_frames == 50_000
+    assert split.algo.eps_anneal_frames == 2_000_000
+    split_algo, short_algo = dataclasses.asdict(split.algo), dataclasses.asdict(short.algo)
+    differing = {key for key in split_algo if split_algo[key] != short_algo[key]}
+    assert differing == {"eps_anneal_frames"} and short.env == split.env and short.model == split.model
 
 
 def test_the_continuous_study_grid():
