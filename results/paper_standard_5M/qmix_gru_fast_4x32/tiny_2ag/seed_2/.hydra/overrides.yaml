@@ -1,0 +1,8 @@
+- variant=qmix_gru_fast_4x32
+- env=tiny_2ag
+- seed=2
+- study=paper
+- study.protocol=standard
+- study.frames=4992000
+- study.seeds=3
+- threads=1
