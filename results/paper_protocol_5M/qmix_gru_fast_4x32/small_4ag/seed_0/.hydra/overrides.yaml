@@ -1,0 +1,8 @@
+- variant=qmix_gru_fast_4x32
+- env=small_4ag
+- seed=0
+- study=paper
+- study.protocol=paper
+- study.frames=4992000
+- study.seeds=3
+- threads=1
