@@ -85,7 +85,7 @@ def test_mistyped_key_names_the_valid_ones(tmp_path):
     ("env.task=tiny-2agg", "Unknown task 'tiny-2agg'. Did you mean 'tiny-2ag'"),
     ("algo.lr=fast", "Value 'fast' of type 'str' could not be converted to Float"),
     ("logger.backends=[csv,mlflow]", "logger.backends='mlflow' is not valid"),
-    ("train.stop_after_minutes=0", "train.stop_after_minutes must be a positive number of minutes"),
+    ("train.stop_after_minutes=0", "train.stop_after_minutes must be > 0, got 0.0"),
 ])
 def test_bad_values_fail_at_start(override, message, tmp_path):
     result = train(override, f"hydra.run.dir={tmp_path / 'x'}", cwd=tmp_path, check=False)

@@ -246,7 +246,7 @@ class TrainSettings:
     keep_checkpoints: int = 3  # periodic checkpoints kept besides last.pt
     progress_bar: bool = True
     gif: bool = True  # write a greedy evaluation episode at the end
-    # Stop this invocation after so many minutes of training (None: no limit), then evaluate and
+    # Stop this invocation after so many wall-clock minutes (None: no limit), then evaluate and
     # save as at the end: the run is cut short (fewer frames than total_frames, † in reports) with
     # an evaluation at the cut, and resume=true|auto continues it later. For a compute budget.
     stop_after_minutes: float | None = None
@@ -255,9 +255,8 @@ class TrainSettings:
         _positive("train", total_frames=self.total_frames, log_interval=self.log_interval,
                   eval_interval=self.eval_interval, eval_episodes=self.eval_episodes,
                   checkpoint_interval=self.checkpoint_interval)
-        if self.stop_after_minutes is not None and not self.stop_after_minutes > 0:
-            raise ValueError(f"train.stop_after_minutes must be a positive number of minutes (or null for no "
-                             f"limit), got {self.stop_after_minutes}")
+        if self.stop_after_minutes is not None:  # null: no limit
+            _positive("train", stop_after_minutes=self.stop_after_minutes)
         if self.keep_checkpoints < 0:
             raise ValueError(f"train.keep_checkpoints must be >= 0, got {self.keep_checkpoints}")
 

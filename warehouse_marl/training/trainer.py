@@ -271,8 +271,8 @@ class Trainer:
             collector.shutdown()
 
     def _out_of_time(self) -> bool:
-        """True once this invocation has trained for ``train.stop_after_minutes`` (time before a resume
-        does not count: the limit is this process's budget)."""
+        """True once this invocation has run for ``train.stop_after_minutes`` of wall time, evaluations
+        and checkpoints included (time before a resume does not count: the limit is this process's budget)."""
         limit = self.config.train.stop_after_minutes
         return limit is not None and time.perf_counter() - self._started >= 60 * limit
 
