@@ -1,0 +1,9 @@
+- variant=qmix_gru_paper_optimized
+- env=tiny_2ag
+- seed=2
+- study=paper
+- study.protocol=paper
+- study.frames=20000000
+- study.seeds=3
+- threads=1
+- train.stop_after_minutes=7

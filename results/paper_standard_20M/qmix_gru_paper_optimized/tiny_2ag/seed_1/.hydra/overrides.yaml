@@ -1,0 +1,9 @@
+- variant=qmix_gru_paper_optimized
+- env=tiny_2ag
+- seed=1
+- study=paper
+- study.protocol=standard
+- study.frames=20000000
+- study.seeds=3
+- threads=1
+- train.stop_after_minutes=7
