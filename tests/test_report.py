@@ -239,6 +239,9 @@ def test_paper_number_only_under_the_papers_protocol(tmp_path):
     # the paper's QMIX figures are its optimized settings: its default preset has none beside it
     assert paper_figure("tiny-2ag", 100, "qmix", "paper_default") is None
     assert paper_figure("tiny-2ag", 100, "qmix", "qmix_gru_fast").team_return == 3.25
+    # each figure names the paper's budget for it (QMIX needed more steps on the larger layouts)
+    assert [paper_figure(task, 100, "qmix").describe() for task in ("small-4ag", "medium-6ag")] == [
+        "2.10 (30M steps)", "1.45 (40M steps)"]
     write_run(tmp_path / "runs", "qmix_100", 3.0, max_steps=100)
     write_run(tmp_path / "runs", "qmix_500", 9.0, max_steps=None)  # null: rware's default 500
     write_run(tmp_path / "runs", "gru_100", 2.0, model="gru")

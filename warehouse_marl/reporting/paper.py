@@ -38,8 +38,8 @@ _NOT_THE_DEFAULT_PRESET = ("paper_default",)
 
 PAPER_FIGURES = (
     PaperFigure("tiny-2ag", 100, "qmix", 3.25, steps=20_000_000, not_for_presets=_NOT_THE_DEFAULT_PRESET),
-    PaperFigure("small-4ag", 100, "qmix", 2.10, not_for_presets=_NOT_THE_DEFAULT_PRESET),
-    PaperFigure("medium-6ag", 100, "qmix", 1.45, not_for_presets=_NOT_THE_DEFAULT_PRESET),
+    PaperFigure("small-4ag", 100, "qmix", 2.10, steps=30_000_000, not_for_presets=_NOT_THE_DEFAULT_PRESET),
+    PaperFigure("medium-6ag", 100, "qmix", 1.45, steps=40_000_000, not_for_presets=_NOT_THE_DEFAULT_PRESET),
     PaperFigure("tiny-2ag", 100, "ippo", 0.13, steps=20_000_000, note="vanilla"),
     PaperFigure("tiny-2ag", 100, "random", 0.05),
     PaperFigure("small-4ag", 100, "random", 0.02),
