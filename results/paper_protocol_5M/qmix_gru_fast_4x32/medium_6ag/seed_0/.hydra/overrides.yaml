@@ -1,0 +1,9 @@
+- variant=qmix_gru_fast_4x32
+- env=medium_6ag
+- seed=0
+- study=paper
+- study.protocol=paper
+- study.frames=4992000
+- study.seeds=3
+- threads=1
+- train.stop_after_minutes=83
