@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +11,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs.utils import check_env_specs
+from training_app import train
 
 from warehouse_marl.envs import ConcatAgentObservations, EnvInfo, MultiAgentKeys, RwareEnv
 from warehouse_marl.envs.mpe import MpeEnv, make_torchrl_mpe
@@ -25,20 +25,6 @@ QUICK_MPE = ["env=mpe_simple_spread", "train.total_frames=400", "train.log_inter
              "algo.num_envs=4", "algo.frames_per_batch=100"]
 QUICK_ALGO = {"ippo": ["algo.minibatch_size=50"], "mappo": ["algo.minibatch_size=50"], "qmix": ["algo.batch_size=32"],
               "vdn": ["algo.batch_size=32"], "iql": ["algo.batch_size=32"], "masac": ["algo.batch_size=32"]}
-
-
-# A guard against a hung run, not a speed check (benchmarks/ measure speed): the longest runs here
-# take minutes on an idle 2-core machine and several times that on a busy one (a 4.5-min MASAC test
-# ran past 600 s beside four training jobs).
-TRAINING_TIMEOUT_S = 1800
-
-
-def train(*overrides: str, cwd: Path, check: bool = True) -> subprocess.CompletedProcess:
-    result = subprocess.run([sys.executable, "-m", "warehouse_marl.train", *overrides], cwd=cwd, capture_output=True,
-                            text=True, timeout=TRAINING_TIMEOUT_S, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    if check and result.returncode != 0:
-        raise AssertionError(f"training failed ({result.returncode}):\n{result.stderr[-3000:]}")
-    return result
 
 
 # ---------------------------------------------------------------------------- MPE

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from training_app import train
 
 from warehouse_marl.training.checkpoint import load_checkpoint
 
@@ -25,20 +26,6 @@ SMALL_ALGO = {
     "iql": ["algo.batch_size=128", "algo.num_envs=16", "algo.frames_per_batch=320"],
     "masac": ["algo.batch_size=128", "algo.num_envs=16", "algo.frames_per_batch=320"],
 }
-
-
-# A guard against a hung run, not a speed check (benchmarks/ measure speed): the longest runs here
-# take minutes on an idle 2-core machine and several times that on a busy one (a 4.5-min MASAC test
-# ran past 600 s beside four training jobs).
-TRAINING_TIMEOUT_S = 1800
-
-
-def train(*overrides: str, cwd: Path, check: bool = True) -> subprocess.CompletedProcess:
-    result = subprocess.run([sys.executable, "-m", "warehouse_marl.train", *overrides], cwd=cwd,
-                            capture_output=True, text=True, timeout=TRAINING_TIMEOUT_S, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    if check and result.returncode != 0:
-        raise AssertionError(f"training failed ({result.returncode}):\n{result.stderr[-3000:]}")
-    return result
 
 
 def read_metrics(run_dir: Path) -> list[dict[str, str]]:
