@@ -22,17 +22,21 @@ This module also registers the OmegaConf resolvers the configs use (``threads_pe
 from __future__ import annotations
 
 import csv
-import os
 import re
 import shutil
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 from omegaconf import OmegaConf
 
 from warehouse_marl.training.config import protocol_episode_steps
+from warehouse_marl.training.threads import (  # noqa: F401  (re-exported: their earlier home)
+    available_cpus,
+    threads_of_current_launcher,
+    threads_per_job,
+)
 
 STUDY_DIR = Path(__file__).resolve().parent.parent / "conf" / "study"
 # What the report and a reader need from a run directory; everything else stays behind.
@@ -40,51 +44,7 @@ EXPORTED_FILES = ("config.yaml", "metrics.csv", "learning_curve.png", ".hydra/ov
 MAX_EXPORTED_GIF = 300_000  # bytes: an evaluation GIF is copied only when smaller
 
 
-# ---------------------------------------------------------------------------------------------- resources
-def available_cpus() -> int:
-    """Cores this process may run on (its affinity mask: a SLURM allocation, ``taskset``), else all."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
-def threads_per_job(launcher: Mapping | None, cpus: int) -> int | None:
-    """Torch threads for one job, so that the jobs a launcher runs at once share ``cpus`` cores.
-
-    ``launcher`` is the ``hydra.launcher`` config: joblib runs ``n_jobs`` jobs at once on this machine
-    (``-1``: one per core; ``-k``: cores + 1 - k), so each gets ``cpus // n_jobs`` threads (at least 1);
-    submitit gives each job ``cpus_per_task`` cores; Ray ``ray.remote.num_cpus``. None (torch's
-    default, every core) for Hydra's basic launcher, which runs one job at a time, or when the
-    launcher does not say.
-    """
-    if not launcher:
-        return None
-    target = str(launcher.get("_target_", ""))
-    if target.endswith("JoblibLauncher"):
-        n_jobs = launcher.get("n_jobs", -1)
-        n_jobs = 1 if n_jobs is None else int(n_jobs)
-        if n_jobs < 0:
-            n_jobs = max(cpus + 1 + n_jobs, 1)
-        return max(cpus // max(n_jobs, 1), 1)
-    if "submitit" in target:
-        cpus_per_task = launcher.get("cpus_per_task")
-        return int(cpus_per_task) if cpus_per_task else None
-    if target.endswith("RayLauncher"):
-        num_cpus = OmegaConf.select(OmegaConf.create(dict(launcher)), "ray.remote.num_cpus", default=None)
-        return int(num_cpus) if num_cpus else None
-    return None
-
-
-def _threads_of_current_launcher() -> int | None:
-    from hydra.core.hydra_config import HydraConfig
-
-    if not HydraConfig.initialized():
-        return None
-    launcher = HydraConfig.get().launcher
-    return threads_per_job(OmegaConf.to_container(launcher, resolve=True), available_cpus())
-
-
+# ---------------------------------------------------------------------------------------------- resolvers
 def group_choice(group: str, default: str | None = None) -> str | None:
     """The option chosen for config group ``group`` (``hydra.runtime.choices``); ``default`` when none
     is, or outside a Hydra app (a config composed with ``hydra.compose`` has no runtime)."""
@@ -107,7 +67,7 @@ def budget_name(frames: int | None) -> str:
 
 
 def register_resolvers() -> None:
-    for name, function in (("threads_per_job", _threads_of_current_launcher), ("choice", group_choice),
+    for name, function in (("threads_per_job", threads_of_current_launcher), ("choice", group_choice),
                            ("protocol_episode_steps", protocol_episode_steps),
                            ("fraction", fraction), ("budget_name", budget_name)):
         if not OmegaConf.has_resolver(name):
