@@ -16,7 +16,7 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
-from warehouse_marl.training.metrics import MetricsTable
+from warehouse_marl.training.metrics import read_metrics
 
 
 def label_of(run_dir: Path) -> str:
@@ -49,7 +49,7 @@ def main() -> None:
     print(f"| run | frames | wall time (min) | final greedy team return | best greedy | final training return{reached} |")
     print("|---|---|---|---|---|---|" + ("---|" if reached else ""))
     for index, run in enumerate(args.runs):
-        rows = MetricsTable(run / "metrics.csv").rows
+        rows = [row.dropna().to_dict() for _, row in read_metrics(run / "metrics.csv").iterrows()]
         label = args.labels[index] if args.labels else label_of(run)
         series = {key: [(row["frames"], row[key]) for row in rows if key in row]
                   for key in ("train/team_return", "eval/team_return")}

@@ -21,9 +21,10 @@ device: cpu
 # finished run, resume an interrupted one, start a new one)
 resume: false
 run_dir: ${hydra:runtime.output_dir}
-# torch threads per run: the cores this process may use, shared among the jobs the Hydra launcher
-# runs at once (joblib n_jobs, submitit cpus_per_task, ray num_cpus); null: torch's default.
-threads: ${threads_per_job:}
+# torch threads per run: auto (the cores this process may use, shared among the jobs the Hydra
+# launcher runs at once, less those other processes keep busy; re-checked at every log interval),
+# a positive number, or null (torch's default).
+threads: auto
 experiment: ${choice:experiment,default}
 
 hydra:

@@ -47,7 +47,7 @@ def test_every_algorithm_through_the_cli(algo, tmp_path):
     payload = load_checkpoint(run_dir / "checkpoints" / "last.pt")
     assert payload["config"]["algo"]["name"] == algo and payload["frames"] >= 1280
     assert payload["learner"]["updates"] > 0
-    assert (run_dir / "torchrl_csv").is_dir(), "the TorchRL CSV logger wrote nothing"
+    assert not (run_dir / "torchrl_csv").exists(), "metrics.csv is the one CSV of a run"
 
 
 def test_n_step_returns_train_even_when_a_batch_is_shorter_than_the_window(tmp_path):

@@ -34,7 +34,15 @@ class EpisodeTracker:
     """Accumulates the team return and statistics of the episodes running in each environment.
 
     Collector batches are ``[num_envs, T]`` and episodes span batches, so running totals are
-    carried over; :meth:`update` returns the totals of the episodes that ended in the batch.
+    carried over; :meth:`update` returns the totals of the episodes that ended in the batch. A new
+    collector resets every env, so a new tracker goes with it (a resumed run starts from zeros).
+
+    Why not TorchRL's ``RewardSum`` transform: it sums only entries of the env's reward spec and
+    raises a ValueError for the families' statistics (``("stats", "deliveries")`` …), which need the
+    same per-episode sums, so it would take RewardSum for the return plus this class for the
+    statistics. Cost measured on the default run's batches (512 envs x 50 steps, 2 cores, load 5-8):
+    ``update`` took 11-18 ms per batch, about 1 % of the 1.2-1.4 s collection; a RewardSum on the
+    agents' reward changed collection time by less than that load's noise (-12 % .. +17 %).
     """
 
     def __init__(self, num_envs: int, env: EnvInfo, stats: Sequence[str] = ()):
@@ -42,6 +50,8 @@ class EpisodeTracker:
         self.totals = {name: torch.zeros(num_envs) for name in ("team_return", *self.stats)}
 
     def update(self, batch: TensorDictBase) -> dict[str, list[float]]:
+        """Add ``batch`` (``[num_envs, T]``, ``("next", "done")`` marking episode ends) to the running
+        totals; returns ``{"team_return": [...], <stat>: [...]}``, one value per episode that ended."""
         steps = {name: value.cpu() for name, value in _per_step(batch, self.env, self.stats).items()}  # [B, T]
         done = batch.get(("next", "done"))[..., 0].cpu()
         finished: dict[str, list[float]] = {name: [] for name in self.totals}
@@ -53,14 +63,6 @@ class EpisodeTracker:
                     finished[name] += total[ended].tolist()
                     total[ended] = 0.0
         return finished
-
-    def state_dict(self) -> dict[str, torch.Tensor]:
-        return {name: total.clone() for name, total in self.totals.items()}
-
-    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
-        for name, total in self.totals.items():
-            if name in state:
-                total.copy_(state[name])
 
 
 @torch.no_grad()

@@ -24,6 +24,7 @@ from warehouse_marl.algorithms.base import check_reward, default_reward
 from warehouse_marl.envs import families  # noqa: F401  (registers the env families and their schemas)
 from warehouse_marl.envs.seam import EnvSettings
 from warehouse_marl.training.metrics import LOGGERS
+from warehouse_marl.training.threads import check_threads_setting
 
 
 def _positive(owner: str, **values: float) -> None:
@@ -310,9 +311,10 @@ class TrainConfig:
     # finished run, resume an interrupted one, else start (see warehouse_marl.studies.prepare_run_dir)
     resume: Any = False
     run_dir: str = "."
-    # torch threads of this run; None: torch's default (every core). conf/config.yaml derives it
-    # from the Hydra launcher so that parallel jobs share the cores instead of oversubscribing them.
-    threads: int | None = None
+    # torch threads of this run: "auto" (the cores this process may use, its share when a Hydra
+    # launcher runs jobs side by side, less the cores other processes keep busy; re-checked at every
+    # log interval: warehouse_marl.training.threads), a positive int, or None (torch's default).
+    threads: int | str | None = "auto"
     experiment: str = "default"  # the experiment preset (conf/experiment/), recorded for reports
     study: StudySettings | None = None  # set by warehouse-marl-study
 
@@ -329,9 +331,7 @@ class TrainConfig:
             raise ValueError(f"resume must be true/false or a path, got {self.resume!r}")
         if self.study is not None and self.study.frames is not None:
             self.train.total_frames = self.study.frames  # one budget for every run of the study
-        if self.threads is not None and self.threads <= 0:
-            raise ValueError(f"threads must be a positive number of torch threads (or null for torch's default), "
-                             f"got {self.threads}")
+        check_threads_setting(self.threads)
 
 
 def algo_schema_for(name: str) -> type[AlgoSettings]:

@@ -27,6 +27,7 @@ from warehouse_marl.training.learner import Learner
 from warehouse_marl.training.metrics import RunMetrics, make_torchrl_loggers, plot_learning_curve
 from warehouse_marl.training.replay import Compactor
 from warehouse_marl.training.settings import TrainConfig
+from warehouse_marl.training.threads import TorchThreads, threads_of_current_launcher
 
 RUN_FILES = ("config.yaml", "metrics.csv", "checkpoints")  # what makes a directory hold a run
 
@@ -117,8 +118,9 @@ class Trainer:
         self.config = config
         self.run_dir = Path(config.run_dir)
         check_run_directory(self.run_dir, config.resume)
-        if config.threads is not None:
-            torch.set_num_threads(config.threads)
+        # threads=auto: the cores this process may use and other processes leave free (re-checked at every log row)
+        self.threads = TorchThreads(config.threads, job_share=threads_of_current_launcher())
+        self.threads.start()
         torch.manual_seed(config.seed)
         assembly = assemble(config, config.algo.num_envs, seed=config.seed)
         self.family, self.env_info, self.stats, self.parts = (assembly.family, assembly.env_info, assembly.stats,
@@ -132,7 +134,6 @@ class Trainer:
                             unread=self.parts.unread_keys)
         self.learner = Learner(self.parts, config.algo, compact, self.env.device, total_frames=config.train.total_frames,
                                augment=replay_augmentation(config, self.family, self.env_info, self.parts))
-        self.tracker = EpisodeTracker(config.algo.num_envs, self.env_info, self.stats)
         self.frames = self.batches = 0
         self.wall_time = 0.0
         self.episode_length = self.family.episode_length()
@@ -154,7 +155,6 @@ class Trainer:
         payload = load_checkpoint(path)
         check_compatible(payload, config_dict(self.config), path)
         self.learner.load_state_dict(payload["learner"])
-        self.tracker.load_state_dict(payload["tracker"])
         self.frames, self.batches, self.wall_time = payload["frames"], payload["batches"], payload["wall_time"]
         torch.set_rng_state(payload["rng"]["torch"])
         if payload["rng"].get("env") is not None and self.family.rng_state(self.base_env) is not None:
@@ -170,7 +170,6 @@ class Trainer:
             "config": config_dict(self.config),
             "frames": self.frames, "batches": self.batches, "wall_time": self.wall_time,
             "learner": self.learner.state_dict(),
-            "tracker": self.tracker.state_dict(),
             "rng": {"torch": torch.get_rng_state(), "env": self.family.rng_state(self.base_env)},
             "schedule": {name: getattr(self, name) for name in ("_next_log", "_next_eval", "_next_checkpoint")},
         }
@@ -192,7 +191,9 @@ class Trainer:
         metrics = RunMetrics(self.run_dir, config.train.total_frames, self.frames,
                              make_torchrl_loggers(config.logger.backends, self.run_dir, self._exp_name(),
                                                   config.logger.wandb),
-                             progress_bar=config.train.progress_bar)
+                             progress_bar=config.train.progress_bar,
+                             slowdown_cause=self.threads.likely_slowdown_cause)
+        metrics.note(threads=str(torch.get_num_threads()))
         if self.frames:
             metrics.table.truncate_after(self.frames)
         self._started, self._wall_before = time.perf_counter(), self.wall_time
@@ -218,13 +219,14 @@ class Trainer:
                               total_frames=max(remaining, frames_per_batch), trust_policy=True,
                               # the env transforms a policy needs come from parts.env_transforms
                               auto_register_policy_transforms=False)
+        tracker = EpisodeTracker(config.algo.num_envs, self.env_info, self.stats)  # the collector resets every env
         finished_episodes: dict[str, list[float]] = {}
         # fps counts collection and learning only: evaluation and checkpoint time is set aside.
         window_start, window_frames, window_losses, paused = time.perf_counter(), 0, [], 0.0
         try:
             for batch in collector:
                 frames = batch.numel()
-                for name, values in self.tracker.update(batch).items():
+                for name, values in tracker.update(batch).items():
                     finished_episodes.setdefault(name, []).extend(values)
                 losses = self.learner.learn(batch)
                 if losses:
@@ -237,6 +239,7 @@ class Trainer:
                 self._tick()
                 if self.frames >= self._next_log:
                     elapsed = time.perf_counter() - window_start - paused
+                    metrics.note(threads=str(self.threads.recheck()))  # for the next window; reads the load
                     row = {"train/fps": window_frames / max(elapsed, 1e-9), "train/wall_time": self.wall_time,
                            "train/updates": self.learner.updates, **self.parts.extra_metrics()}
                     returns = finished_episodes.get("team_return", [])
