@@ -28,6 +28,7 @@ from warehouse_marl.studies import (
     threads_per_job,
 )
 from warehouse_marl.training import Trainer, to_settings
+from warehouse_marl.training.checkpoint import load_checkpoint
 from warehouse_marl.training.config import protocol_episode_steps
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -228,7 +229,8 @@ def test_study_through_joblib_runs_in_parallel_and_a_rerun_skips_finished_runs(t
         config = OmegaConf.load(run_dir / "config.yaml")
         assert config.algo.name == name and config.study.variant == name and config.study.protocol == "paper"
         assert config.env.overrides.max_steps == 100 and config.train.total_frames == 640
-        assert config.threads == max(available_cpus() // 2, 1), "two joblib jobs share the cores"
+        threads = load_checkpoint(run_dir / "checkpoints" / "last.pt")["threads"]
+        assert config.threads == "auto" and max(threads) <= max(available_cpus() // 2, 1), "two joblib jobs share the cores"
         assert config.run_dir == f"studies/paper/paper_protocol_640_frames/{name}/tiny_2ag/seed_0"
         assert frames_column(run_dir)[-1] == 640
     before = {name: (run_dir / "metrics.csv").read_bytes() for name, run_dir in runs.items()}
@@ -266,7 +268,8 @@ def test_submitit_local_sweep_runs_each_job_in_its_own_process(tmp_path):
     assert [path.name for path in run_dirs] == ["0_seed=0", "1_seed=1"]
     for seed, run_dir in enumerate(run_dirs):
         config = OmegaConf.load(run_dir / "config.yaml")
-        assert config.seed == seed and config.threads == 1 and frames_column(run_dir)[-1] == 3200
+        assert config.seed == seed and frames_column(run_dir)[-1] == 3200
+        assert set(load_checkpoint(run_dir / "checkpoints" / "last.pt")["threads"]) == {1}, "cpus_per_task=1"
     assert list((sweep / ".submitit").glob("*/*_result.pkl")), "submitit wrote no job results"
 
 

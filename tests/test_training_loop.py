@@ -9,7 +9,7 @@ import pytest
 import torch
 from hydra import compose, initialize_config_module
 
-from warehouse_marl.training import Trainer, register_schemas, to_settings
+from warehouse_marl.training import Trainer, load_checkpoint, register_schemas, to_settings
 from warehouse_marl.training.metrics import MetricsTable, RunMetrics, read_metrics, slowdown_warning
 from warehouse_marl.training.threads import available_cpus
 
@@ -93,6 +93,7 @@ def test_auto_threads_are_rechecked_at_every_log_row_of_a_real_run(tmp_path, kee
     assert len(history) == 1 + training_rows, "one decision at the start, one per log row"
     assert all(1 <= threads <= available_cpus() for threads in history)
     assert torch.get_num_threads() == history[-1]
+    assert load_checkpoint(tmp_path / "run" / "checkpoints" / "last.pt")["threads"] == history, "recorded"
     assert trainer.threads.busy_elsewhere is not None and trainer.threads.busy_elsewhere >= 0
 
 

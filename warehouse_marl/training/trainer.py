@@ -172,6 +172,7 @@ class Trainer:
             "learner": self.learner.state_dict(),
             "rng": {"torch": torch.get_rng_state(), "env": self.family.rng_state(self.base_env)},
             "schedule": {name: getattr(self, name) for name in ("_next_log", "_next_eval", "_next_checkpoint")},
+            "threads": list(self.threads.history),  # torch threads at the start and at every log row since
         }
         path = save_checkpoint(self._checkpoint_path(), payload)
         if periodic:
