@@ -129,7 +129,14 @@ def test_null_leaves_torch_default(keep_torch_threads):
     assert threads.start() == 2 and threads.recheck() == 2
 
 
-def test_auto_sets_what_the_rule_decides_from_its_own_reading(keep_torch_threads):
+def test_auto_keeps_to_omp_num_threads_when_it_is_set(keep_torch_threads, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "1")
+    assert TorchThreads(AUTO).start() == 1 == torch.get_num_threads()
+    assert TorchThreads(2).start() == 2, "an explicit count is the user's choice"
+
+
+def test_auto_sets_what_the_rule_decides_from_its_own_reading(keep_torch_threads, monkeypatch):
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
     threads = TorchThreads(AUTO, job_share=1)
     assert threads.start() == 1 == torch.get_num_threads(), "a share of one core gives one thread, however idle"
     free = TorchThreads(AUTO)

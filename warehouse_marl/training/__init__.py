@@ -17,6 +17,9 @@ TrainConfig`` needs neither Hydra nor OmegaConf):
   :class:`TrainConfig`.
 - :func:`make_env` (the configured env through the env seam), :func:`save_checkpoint`,
   :func:`load_checkpoint`, :class:`CheckpointError`.
+- :func:`read_metrics` (``training.metrics``): a run's ``metrics.csv`` as a pandas DataFrame;
+  :class:`TorchThreads` (``training.threads``): the ``threads`` setting (``auto``: the cores this
+  process may use and other processes leave free, re-checked at every log row).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import importlib
 _HOMES = {
     "CheckpointError": "checkpoint", "load_checkpoint": "checkpoint", "save_checkpoint": "checkpoint",
     "register_schemas": "config", "to_settings": "config",
-    "Trainer": "trainer", "make_env": "trainer",
+    "Trainer": "trainer", "make_env": "trainer", "read_metrics": "metrics", "TorchThreads": "threads",
     "AlgoSettings": "settings", "LoggerSettings": "settings", "ModelSettings": "settings",
     "OffPolicySettings": "settings", "PPOSettings": "settings", "SACSettings": "settings",
     "RandomSettings": "settings", "StudySettings": "settings",

@@ -10,13 +10,15 @@ import sys
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import pandas as pd
 from torchrl.record.loggers import Logger
 from tqdm.auto import tqdm
 
 # "csv" is metrics.csv, which every run writes (the backend name stays valid for saved configs).
+if TYPE_CHECKING:
+    import pandas as pd
+
 LOGGERS = ("csv", "wandb", "tensorboard")
 # A log step slower than this fraction of the run's best frames/s (after the first, warm-up, row) warns.
 SLOW_FRACTION = 1 / 3
@@ -49,6 +51,8 @@ def make_torchrl_loggers(backends: Iterable[str], run_dir: Path, exp_name: str, 
 
 def read_metrics(path: str | Path) -> pd.DataFrame:
     """A run's ``metrics.csv``: one row per log step, a ``frames`` column, NaN where a row has no value."""
+    import pandas as pd  # on use: the settings and the Trainer's import need no pandas
+
     return pd.read_csv(path)
 
 
@@ -71,11 +75,15 @@ class MetricsTable:
 
     def _read_text(self) -> pd.DataFrame:
         """The table as written (strings, empty cells as ""), so that a rewrite keeps every cell's text."""
+        import pandas as pd
+
         return pd.read_csv(self.path, dtype=str, keep_default_na=False)
 
     def append(self, row: dict[str, float]) -> None:
         new = [key for key in row if key not in self.columns]
         if new:
+            import pandas as pd
+
             line = pd.DataFrame([{key: str(value) for key, value in row.items()}], dtype=str)
             table = pd.concat([self._read_text(), line], ignore_index=True) if self.columns else line
             self.columns += new
@@ -90,6 +98,8 @@ class MetricsTable:
         """Drop rows logged after ``frames`` (a resumed run repeats them)."""
         if not self.columns:
             return
+        import pandas as pd
+
         table = self._read_text()
         self._rewrite(table[pd.to_numeric(table["frames"]) <= frames])
 

@@ -11,6 +11,7 @@ counts a core as free only while other processes leave most of it idle (:data:`F
 
 - the cores this process may run on (:func:`available_cpus`: its affinity mask, a cgroup quota),
 - its share of them when a Hydra launcher runs several jobs at once (:func:`threads_per_job`),
+- ``OMP_NUM_THREADS`` when it is set (the user's own limit),
 - the cores that other processes left free over the last window (:class:`CpuLoadMeter`: ``/proc/stat``
   on this process's cores minus this process's own CPU time),
 
@@ -28,7 +29,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from omegaconf import OmegaConf
 
 AUTO = "auto"
 # A core counts as free while other processes use at most this fraction of it (see the module
@@ -89,7 +89,7 @@ def threads_per_job(launcher: Mapping | None, cpus: int) -> int | None:
         cpus_per_task = launcher.get("cpus_per_task")
         return int(cpus_per_task) if cpus_per_task else None
     if target.endswith("RayLauncher"):
-        num_cpus = OmegaConf.select(OmegaConf.create(dict(launcher)), "ray.remote.num_cpus", default=None)
+        num_cpus = ((launcher.get("ray") or {}).get("remote") or {}).get("num_cpus")
         return int(num_cpus) if num_cpus else None
     return None
 
@@ -97,6 +97,7 @@ def threads_per_job(launcher: Mapping | None, cpus: int) -> int | None:
 def threads_of_current_launcher() -> int | None:
     """:func:`threads_per_job` of the Hydra launcher running this job; None outside a Hydra job."""
     from hydra.core.hydra_config import HydraConfig
+    from omegaconf import OmegaConf
 
     if not HydraConfig.initialized():
         return None
@@ -116,6 +117,12 @@ def decide_threads(cores: int, busy_elsewhere: float | None, job_share: int | No
     share = cores if job_share is None else min(job_share, cores)
     free = cores - max(busy_elsewhere or 0.0, 0.0)
     return max(1, min(share, math.floor(free + FREE_CORE_TOLERANCE)))
+
+
+def environment_thread_limit() -> int | None:
+    """``OMP_NUM_THREADS`` as a positive int (a limit ``auto`` keeps to), None when unset or not a number."""
+    text = os.environ.get("OMP_NUM_THREADS", "").strip()
+    return int(text) if text.isdigit() and int(text) > 0 else None
 
 
 @dataclass(frozen=True)
@@ -188,15 +195,17 @@ class TorchThreads:
     """Applies a run's ``threads`` setting to torch and, for ``auto``, re-checks it when asked.
 
     An int sets that many threads once; None leaves torch's default; ``auto`` sets
-    :func:`decide_threads` of the cores, the launcher's share and a short load reading at
-    :meth:`start`, then of the load since the previous check at every :meth:`recheck`.
+    :func:`decide_threads` of the cores, the launcher's share (and ``OMP_NUM_THREADS`` when set)
+    and a short load reading at :meth:`start`, then of the load since the previous check at
+    every :meth:`recheck`. ``history``: the thread count after the start and after every recheck.
     """
 
     def __init__(self, setting: int | str | None, job_share: int | None = None):
         check_threads_setting(setting)
         self.setting = setting
         self.cores = available_cpus()
-        self.job_share = job_share
+        limits = [limit for limit in (job_share, environment_thread_limit()) if limit]
+        self.job_share = min(limits) if limits else None
         self.meter = CpuLoadMeter()
         self.busy_elsewhere: float | None = None
         self.history: list[int] = []  # the thread count after start and after every recheck
