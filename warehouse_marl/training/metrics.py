@@ -15,10 +15,10 @@ from typing import TYPE_CHECKING, Any
 from torchrl.record.loggers import Logger
 from tqdm.auto import tqdm
 
-# "csv" is metrics.csv, which every run writes (the backend name stays valid for saved configs).
 if TYPE_CHECKING:
     import pandas as pd
 
+# "csv" is metrics.csv, which every run writes (the backend name stays valid for saved configs).
 LOGGERS = ("csv", "wandb", "tensorboard")
 # A log step slower than this fraction of the run's best frames/s (after the first, warm-up, row) warns.
 SLOW_FRACTION = 1 / 3
