@@ -17,6 +17,7 @@ from warehouse_marl.training.threads import (
     CpuLoadMeter,
     CpuSample,
     TorchThreads,
+    _cgroup_cpu_limit,
     busy_elsewhere,
     decide_threads,
     parse_proc_stat,
@@ -78,6 +79,15 @@ def test_proc_stat_counts_only_the_busy_fields_of_the_cores_asked_for():
     assert parse_proc_stat(text, cpus={0}, ticks_per_s=100) == pytest.approx(2.0)  # (100+10+50+5+5+30)/100
     assert parse_proc_stat(text, cpus={0, 1}, ticks_per_s=100) == pytest.approx(5.2)
     assert parse_proc_stat(text, cpus={7}, ticks_per_s=100) == 0.0
+
+
+def test_a_cgroup_cpu_quota_is_read_as_cores(tmp_path):
+    quota = tmp_path / "cpu.max"
+    quota.write_text("150000 100000\n")  # docker --cpus=1.5
+    assert _cgroup_cpu_limit(quota) == 1.5
+    quota.write_text("max 100000\n")
+    assert _cgroup_cpu_limit(quota) is None
+    assert _cgroup_cpu_limit(tmp_path / "absent") is None
 
 
 @pytest.mark.skipif(not Path("/proc/stat").is_file(), reason="reads /proc/stat (Linux)")
