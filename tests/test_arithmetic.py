@@ -539,7 +539,7 @@ def test_joint_action_critic_target_uses_the_actors_next_actions():
     from torchrl.modules import ProbabilisticActor
     from torchrl.objectives import ValueEstimators
 
-    from warehouse_marl.algorithms.sac import JointActionDiscreteSACLoss
+    from warehouse_marl.algorithms.masac import JointActionDiscreteSACLoss
 
     n_agents, n_actions = 3, 4
     # The actor puts all its mass on action 2 (logit 100 against 0): every sampled next action is 2.

@@ -1,5 +1,5 @@
 defaults:
-  - ppo_schema
+  - ippo_schema
 name: ippo
 lr: 5e-4
 gamma: 0.99

@@ -1,5 +1,5 @@
 defaults:
-  - sac_schema
+  - masac_schema
 name: masac
 lr: 5e-4
 gamma: 0.99

@@ -1,5 +1,5 @@
 defaults:
-  - value_decomposition_schema
+  - qmix_schema
 name: qmix
 lr: 5e-4
 gamma: 0.99

@@ -3,8 +3,9 @@
 An algorithm is a *builder*: a function ``build(env_info, algo_cfg, model_cfg) -> AlgorithmParts``
 that assembles TorchRL pieces (policy modules, a loss module, exploration, target updaters). The
 loop in :mod:`warehouse_marl.training` owns everything else: collection, storage, optimisation,
-logging, evaluation and checkpoints. Adding an algorithm means writing one builder and
-decorating it with :func:`register`.
+logging, evaluation and checkpoints. Adding an algorithm means one module in this package (imported
+automatically) whose builder is decorated with :func:`register`, naming its settings class and
+traits, plus one ``conf/algo/<name>.yaml`` extending the schema ``<name>_schema``.
 """
 
 from __future__ import annotations
@@ -79,58 +80,123 @@ def linear_schedule(frames: int, start: float, end: float, anneal_frames: int) -
 
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]
 Prepare = Callable[[TensorDictBase], TensorDictBase]
-ALGORITHMS: dict[str, Builder] = {}
-# Algorithms whose every configuration reads the global "state" (a mixer or a centralised critic).
-NEEDS_STATE: set[str] = set()
-# Algorithms that read it only in some configurations: a predicate of their settings, and the
-# override that runs them without one (for error messages).
-CONDITIONAL_STATE: dict[str, tuple[Callable[[Any], bool], str]] = {}
+
+# ``algo.reward``: what the agents are trained on.
+REWARDS = ("individual", "team")
 
 
-def register(name: str, needs_state: bool | Callable[[Any], bool] = False,
-             without_state: str = "") -> Callable[[Builder], Builder]:
-    """Register a builder under ``name`` (used by ``algo=<name>`` in the Hydra config).
+@dataclass(frozen=True)
+class Algorithm:
+    """One registered algorithm: what ``algo=<name>`` builds, and what the rest of the code asks about it.
 
-    Args:
-        needs_state: True when every configuration of the algorithm reads the global ``"state"``,
-            or a predicate of its settings (MASAC's local critics read none).
+    Attributes:
+        name: the name ``algo.name`` (and ``conf/algo/<name>.yaml``) gives it.
+        settings_class: its settings dataclass (an :class:`~warehouse_marl.algorithms.settings.AlgoSettings`);
+            the Hydra app stores it as the schema ``<name>_schema`` of the ``algo`` group.
+        build: ``build(env_info, settings, model_settings) -> AlgorithmParts``.
+        needs_state: True when every configuration reads the env's global ``"state"``, or a predicate of
+            the settings for an algorithm that reads it only in some (MASAC's local critics read none).
         without_state: with a predicate, the override that runs it without a state, e.g. ``algo.critic=local``.
+        rewards: the ``algo.reward`` values it can learn from, its default first.
+        rewards_reason: why it allows only these (for the error message), when it does not allow all.
+        recurrent: whether it has recurrent agents (``model=gru``); otherwise it needs ``model=mlp``.
     """
 
+    name: str
+    settings_class: type
+    build: Builder
+    needs_state: bool | Callable[[Any], bool] = False
+    without_state: str = ""
+    rewards: tuple[str, ...] = REWARDS
+    rewards_reason: str = ""
+    recurrent: bool = False
+
+    def reads_state(self, settings: Any) -> bool:
+        """Whether this algorithm with ``settings`` reads the global ``"state"``."""
+        return bool(self.needs_state(settings)) if callable(self.needs_state) else bool(self.needs_state)
+
+
+ALGORITHMS: dict[str, Algorithm] = {}
+
+
+def register(name: str, settings_class: type, *, needs_state: bool | Callable[[Any], bool] = False,
+             without_state: str = "", rewards: tuple[str, ...] = REWARDS, rewards_reason: str = "",
+             recurrent: bool = False) -> Callable[[Builder], Builder]:
+    """Register the decorated builder as algorithm ``name`` (``algo=<name>``); see :class:`Algorithm`.
+
+    This is the only place an algorithm is named: settings validation, the Hydra schemas, checkpoint
+    loading and the trainer all read :data:`ALGORITHMS`. Raises ValueError for a name registered twice
+    or an unknown reward.
+    """
+    unknown = set(rewards) - set(REWARDS)
+    if not rewards or unknown:
+        raise ValueError(f"rewards of {name!r} must be a non-empty subset of {list(REWARDS)}, got {rewards}")
+
     def decorator(builder: Builder) -> Builder:
-        ALGORITHMS[name] = builder
-        if callable(needs_state):
-            CONDITIONAL_STATE[name] = (needs_state, without_state)
-        elif needs_state:
-            NEEDS_STATE.add(name)
+        known = ALGORITHMS.get(name)
+        if known and (known.build.__module__, known.build.__qualname__) != (builder.__module__, builder.__qualname__):
+            raise ValueError(f"algorithm {name!r} is registered twice ({ALGORITHMS[name].build.__module__} and "
+                             f"{builder.__module__})")
+        ALGORITHMS[name] = Algorithm(name, settings_class, builder, needs_state, without_state, tuple(rewards),
+                                     rewards_reason, recurrent)
         return builder
 
     return decorator
 
 
+def get_algorithm(name: str) -> Algorithm:
+    """The registered algorithm ``name``; a ValueError lists the valid names."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"Unknown algorithm {name!r}; valid choices: {sorted(ALGORITHMS)}")
+    return ALGORITHMS[name]
+
+
 def needs_state(name: str, algo_cfg: Any) -> bool:
     """Whether algorithm ``name`` with settings ``algo_cfg`` reads the global ``"state"``."""
-    if name in CONDITIONAL_STATE:
-        return bool(CONDITIONAL_STATE[name][0](algo_cfg))
-    return name in NEEDS_STATE
+    return get_algorithm(name).reads_state(algo_cfg)
+
+
+def default_reward(name: str) -> str:
+    """The ``algo.reward`` algorithm ``name`` learns from unless told otherwise (the first it allows)."""
+    return get_algorithm(name).rewards[0]
+
+
+def check_reward(name: str, reward: str) -> None:
+    """Raise a ValueError naming the choices unless ``reward`` is valid for algorithm ``name``."""
+    if reward not in REWARDS:
+        raise ValueError(f"algo.reward={reward!r} is not valid; valid choices: {sorted(REWARDS)}")
+    algorithm = get_algorithm(name)
+    if reward not in algorithm.rewards:
+        others = sorted(other.name for other in ALGORITHMS.values() if reward in other.rewards)
+        allowed = " or ".join(f"algo.reward={choice}" for choice in algorithm.rewards)
+        reason = algorithm.rewards_reason or f"it learns from {' and '.join(algorithm.rewards)} rewards only"
+        raise ValueError(f"algo.reward={reward!r} is not possible for {name}: {reason}, so it needs {allowed} "
+                         f"({', '.join(others)} learn from {reward} rewards)")
+
+
+def check_model(name: str, model_name: str) -> None:
+    """Raise a ValueError unless algorithm ``name`` supports ``model=<model_name>`` (``gru``: recurrent agents)."""
+    if model_name == "gru" and not get_algorithm(name).recurrent:
+        recurrent = sorted(algorithm.name for algorithm in ALGORITHMS.values() if algorithm.recurrent)
+        raise ValueError(f"model=gru is supported by {', '.join(recurrent)}; {name} uses model=mlp")
 
 
 def build_algorithm(name: str, env_info: EnvInfo, algo_cfg: Any, model_cfg: Any) -> AlgorithmParts:
     """The :class:`AlgorithmParts` of the registered algorithm ``name`` for an env described by ``env_info``.
 
-    ``algo_cfg`` / ``model_cfg`` are the algorithm's settings and :class:`ModelSettings` (dataclasses of
-    ``warehouse_marl.training.settings``). Raises ValueError for an unknown name (listing the valid
-    ones) or a centralised algorithm on an env without a ``"state"``.
+    ``algo_cfg`` / ``model_cfg`` are the algorithm's settings (its ``settings_class``) and a
+    ``ModelSettings``. Raises ValueError for an unknown name (listing the valid ones), a reward the
+    algorithm cannot learn from, or a centralised algorithm on an env without a ``"state"``.
     """
-    if name not in ALGORITHMS:
-        raise ValueError(f"Unknown algorithm {name!r}; valid choices: {sorted(ALGORITHMS)}")
-    if needs_state(name, algo_cfg) and env_info.state_shape is None:
-        hint = f", or {CONDITIONAL_STATE[name][1]}" if name in CONDITIONAL_STATE else ""
-        state_free = sorted(set(ALGORITHMS) - NEEDS_STATE - set(CONDITIONAL_STATE))
+    algorithm = get_algorithm(name)
+    check_reward(name, algo_cfg.reward)
+    if algorithm.reads_state(algo_cfg) and env_info.state_shape is None:
+        hint = f", or {algorithm.without_state}" if algorithm.without_state else ""
+        state_free = sorted(other.name for other in ALGORITHMS.values() if other.needs_state is False)
         raise ValueError(f"{name} needs a global 'state', and this environment has none: set env.state=concat to "
                          f"give it the agents' observations concatenated (EPyMARL's state){hint}, or use an "
                          f"algorithm without a centralised part ({state_free})")
-    return ALGORITHMS[name](env_info, algo_cfg, model_cfg)
+    return algorithm.build(env_info, algo_cfg, model_cfg)
 
 
 def team_reward_step(env: EnvInfo) -> Callable[[TensorDictBase], TensorDictBase]:
@@ -164,27 +230,6 @@ def per_agent_done_step(env: EnvInfo) -> Callable[[TensorDictBase], TensorDictBa
     return copy_root_done
 
 
-# ``algo.reward``: what the agents are trained on.
-REWARDS = ("team", "individual")
-# These regress one mixed team value onto one team reward: they have no individual choice.
-MIXED = ("qmix", "vdn")
-
-
-def default_reward(algorithm: str) -> str:
-    """``team`` for the mixers (qmix, vdn), ``individual`` for the per-agent learners."""
-    return "team" if algorithm in MIXED else "individual"
-
-
-def check_reward(algorithm: str, reward: str) -> None:
-    """Raise a ValueError naming the choices unless ``reward`` is valid for ``algorithm``."""
-    if reward not in REWARDS:
-        raise ValueError(f"algo.reward={reward!r} is not valid; valid choices: {sorted(REWARDS)}")
-    if algorithm in MIXED and reward != "team":
-        raise ValueError(f"algo.reward={reward!r} is not possible for {algorithm}: its mixer regresses one team "
-                         f"value onto one team reward, so it needs algo.reward=team (iql learns from individual "
-                         f"rewards)")
-
-
 def broadcast_team_reward_step(env: EnvInfo) -> Prepare:
     """A ``prepare`` step replacing every agent's ``("next", group, "reward")`` ``[*B, n, 1]`` by the
     team reward (``env.team_reward`` of the agents' rewards, ``[*B, 1]``), copied to each agent."""
@@ -199,15 +244,19 @@ def broadcast_team_reward_step(env: EnvInfo) -> Prepare:
     return broadcast
 
 
-def reward_step(env: EnvInfo, algorithm: str, reward: str) -> Prepare:
-    """The ``prepare`` step that puts ``algo.reward`` where ``algorithm``'s loss reads it.
+def reward_step(env: EnvInfo, reward: str, per_agent: bool = True) -> Prepare:
+    """The ``prepare`` step that puts ``algo.reward`` where the loss reads it.
 
-    * qmix, vdn (``team`` only): the team reward ``("next", "reward")`` ``[*B, 1]`` is added.
-    * iql, ippo, mappo, masac read ``("next", group, "reward")`` ``[*B, n, 1]``: ``individual``
-      keeps the env's per-agent rewards, ``team`` gives every agent the team reward.
+    * ``per_agent=False`` (a mixer regressing one team value: qmix, vdn; ``team`` only): the team
+      reward ``("next", "reward")`` ``[*B, 1]`` is added.
+    * ``per_agent=True`` (iql, ippo, mappo, masac read ``("next", group, "reward")`` ``[*B, n, 1]``):
+      ``individual`` keeps the env's per-agent rewards, ``team`` gives every agent the team reward.
     """
-    check_reward(algorithm, reward)
-    if algorithm in MIXED:
+    if reward not in REWARDS:
+        raise ValueError(f"algo.reward={reward!r} is not valid; valid choices: {sorted(REWARDS)}")
+    if not per_agent:
+        if reward != "team":
+            raise ValueError(f"algo.reward={reward!r}: a team value is regressed onto the team reward only")
         return team_reward_step(env)
     return broadcast_team_reward_step(env) if reward == "team" else (lambda batch: batch)
 

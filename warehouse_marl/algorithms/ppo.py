@@ -1,8 +1,9 @@
-"""IPPO and MAPPO: clipped PPO with shared-parameter categorical actors.
+"""What IPPO and MAPPO share: clipped PPO with shared-parameter categorical actors.
 
-* IPPO: each agent's critic sees only its own observation (``IPPOLoss``).
-* MAPPO: a centralised critic reads the global ``"state"`` grid with the agent's own observation
-  and id (``MAPPOLoss``).
+:class:`PPOSettings`, the actor (:func:`make_categorical_actor`), advantage scaling, the entropy
+schedule, and :func:`build_ppo`, which assembles the parts around a critic; the algorithms
+themselves (``ippo.py``: a critic on the agent's own observation; ``mappo.py``: a critic that also
+reads the global ``"state"``) choose the critic and the TorchRL loss.
 
 Both use TorchRL's ``MultiAgentGAE`` (per-agent rewards, team-level done flags broadcast to the
 agents: a truncated step bootstraps from its next observation's value, a terminated one does not)
@@ -16,6 +17,7 @@ objective (:func:`advantage_scaler`, :func:`make_advantage_norm`; default ``batc
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
@@ -23,12 +25,52 @@ from torch.distributions import Categorical
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MaskedCategorical, ProbabilisticActor
 from torchrl.modules.value_norm import PercentileValueNorm, RunningValueNorm, ValueNorm
-from torchrl.objectives import ValueEstimators
-from torchrl.objectives.multiagent import IPPOLoss, MAPPOLoss
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
-from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, linear_schedule, register, reward_step
-from warehouse_marl.envs.keys import STATE
-from warehouse_marl.modules import CentralisedAgentNetwork, make_agent_network
+from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, linear_schedule, reward_step
+from warehouse_marl.algorithms.settings import AlgoSettings, check_choice, check_positive
+from warehouse_marl.modules import make_agent_network
+
+# ``algo.advantage_scaling``: see PPOSettings and make_advantage_norm / advantage_scaler.
+ADVANTAGE_SCALINGS = ("minibatch", "batch", "running", "percentile", "none")
+
+
+@dataclass
+class PPOSettings(AlgoSettings):
+    """Settings of the PPO algorithms (ippo, mappo)."""
+
+    name: str = "ippo"
+    epochs: int = 4
+    minibatch_size: int = 4096
+    clip_epsilon: float = 0.2
+    entropy_coef: float = 0.01
+    # A linear anneal of the entropy bonus from entropy_coef (frame 0) to entropy_coef_end (frame
+    # entropy_anneal_frames), then constant; None: entropy_coef throughout.
+    entropy_coef_end: float | None = None
+    entropy_anneal_frames: int = 0
+    critic_coef: float = 1.0
+    gae_lambda: float = 0.95
+    # How advantages are scaled before the clipped objective (make_advantage_norm, advantage_scaler),
+    # measured on tiny-2ag in benchmarks/README.md ("IPPO stalls and advantage scaling"):
+    # "batch" (default): standardised over the whole collected batch, unless the batch holds no reward;
+    # "minibatch": standardised within every minibatch (TorchRL's normalize_advantage): stalled at zero
+    #   reward on 2 of 4 seeds, the critic's noise blown up to unit size in batches without reward;
+    # "running": divided by the running std of all value targets seen so far;
+    # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3): never
+    #   amplified; learns slowly with RWARE's small returns;
+    # "none": used as computed.
+    advantage_scaling: str = "batch"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_choice("algo", "advantage_scaling", self.advantage_scaling, ADVANTAGE_SCALINGS)
+        check_positive("algo", epochs=self.epochs, minibatch_size=self.minibatch_size, clip_epsilon=self.clip_epsilon)
+        if self.entropy_coef_end is not None:
+            if self.entropy_coef_end < 0:
+                raise ValueError(f"algo.entropy_coef_end must be >= 0 (or null for a constant bonus), got {self.entropy_coef_end}")
+            if self.entropy_anneal_frames <= 0:
+                raise ValueError("algo.entropy_coef_end needs algo.entropy_anneal_frames > 0 (the frames over which "
+                                 f"the bonus goes from algo.entropy_coef to it), got {self.entropy_anneal_frames}")
 
 
 def make_categorical_actor(env: EnvInfo, model, masked_neg_inf: float | None = None) -> ProbabilisticActor:
@@ -124,23 +166,16 @@ class EntropySchedule:
         """Nothing to restore (see :meth:`state_dict`)."""
 
 
-def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
+def build_ppo(env: EnvInfo, algo: PPOSettings, actor: ProbabilisticActor, critic: TensorDictModule,
+              loss_class: type[ClipPPOLoss]) -> AlgorithmParts:
+    """The parts of a PPO algorithm: ``actor`` (:func:`make_categorical_actor`), ``critic`` (a module
+    writing ``(group, "state_value")`` ``[*B, n, 1]``) and ``loss_class`` (``IPPOLoss`` or
+    ``MAPPOLoss``) with ``MultiAgentGAE``, the advantage scaling and the entropy schedule of ``algo``."""
     keys = env.keys
-    actor = make_categorical_actor(env, model)
-    if centralised:
-        critic_net = CentralisedAgentNetwork(env.obs_shape, env.state_shape, env.n_agents, 1, model.critic_hidden,
-                                             model.activation, env.device)
-        critic = TensorDictModule(critic_net, in_keys=[keys.observation, STATE], out_keys=[keys.state_value])
-        loss_cls = MAPPOLoss
-    else:
-        critic_net = make_agent_network(env.obs_shape, 1, env.n_agents, model.critic_hidden, model.activation,
-                                        model.agent_id, device=env.device)
-        critic = TensorDictModule(critic_net, in_keys=[keys.observation], out_keys=[keys.state_value])
-        loss_cls = IPPOLoss
-    loss = loss_cls(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coef,
-                    critic_coeff=algo.critic_coef, normalize_advantage=algo.advantage_scaling == "minibatch",
-                    advantage_norm=make_advantage_norm(algo.advantage_scaling, env.device),
-                    loss_critic_type="smooth_l1")
+    loss = loss_class(actor, critic, clip_epsilon=algo.clip_epsilon, entropy_coeff=algo.entropy_coef,
+                      critic_coeff=algo.critic_coef, normalize_advantage=algo.advantage_scaling == "minibatch",
+                      advantage_norm=make_advantage_norm(algo.advantage_scaling, env.device),
+                      loss_critic_type="smooth_l1")
     # Per-agent rewards; per-agent done flags where the env has them, else the root ones, which
     # MultiAgentGAE broadcasts to the agents.
     done, terminated = (keys.done, keys.terminated) if env.per_agent_done else ("done", "terminated")
@@ -159,21 +194,10 @@ def _build_ppo(env: EnvInfo, algo, model, centralised: bool) -> AlgorithmParts:
         greedy_policy=actor,
         off_policy=False,
         loss_terms=("loss_objective", "loss_critic", "loss_entropy"),
-        prepare=reward_step(env, algo.name, algo.reward),
+        prepare=reward_step(env, algo.reward),
         stochastic_policy=True,
         after_advantages=advantage_scaler(loss, algo.advantage_scaling, keys.reward),
         exploration=schedule,
         extra_metrics=lambda: {"entropy_coef": schedule.coefficient},
     )
 
-
-@register("ippo")
-def build_ippo(env: EnvInfo, algo, model) -> AlgorithmParts:
-    """Independent PPO: decentralised actors and critics."""
-    return _build_ppo(env, algo, model, centralised=False)
-
-
-@register("mappo", needs_state=True)
-def build_mappo(env: EnvInfo, algo, model) -> AlgorithmParts:
-    """MAPPO: decentralised actors, a critic conditioned on the global state."""
-    return _build_ppo(env, algo, model, centralised=True)

@@ -8,11 +8,21 @@ collection and in evaluation alike (a uniform policy has no greedy mode).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register
+from warehouse_marl.algorithms.settings import AlgoSettings
+
+
+@dataclass
+class RandomSettings(AlgoSettings):
+    """``algo=random``: uniform actions among the allowed ones; nothing is learned."""
+
+    name: str = "random"
 
 
 class UniformActions(nn.Module):
@@ -38,8 +48,8 @@ class UniformActions(nn.Module):
         return torch.multinomial(weights, 1).reshape(action_mask.shape[:-1])
 
 
-@register("random")
-def build_random(env: EnvInfo, algo, model) -> AlgorithmParts:
+@register("random", RandomSettings)
+def build_random(env: EnvInfo, algo: RandomSettings, model) -> AlgorithmParts:
     """Uniform random play; no loss, no parameters, no updates (``AlgorithmParts.loss`` is None)."""
     keys = env.keys
     in_keys = [keys.observation] + ([keys.action_mask] if env.action_mask else [])

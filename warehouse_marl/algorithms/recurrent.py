@@ -26,7 +26,7 @@ from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value.functional import vec_td_lambda_return_estimate
 
 from warehouse_marl.algorithms.base import EnvInfo
-from warehouse_marl.algorithms.value_decomposition import DecompositionLoss
+from warehouse_marl.algorithms.decomposition_loss import DecompositionLoss
 from warehouse_marl.modules.recurrent import RecurrentQNetwork
 
 HIDDEN = "rnn_hidden"  # at the root: a nested primer key breaks Collector(use_buffers=True)

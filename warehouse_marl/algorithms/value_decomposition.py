@@ -1,30 +1,28 @@
-"""QMIX, VDN and IQL: shared per-agent Q networks trained with ``QMixerLoss``.
+"""What QMIX, VDN and IQL share: shared per-agent Q networks trained with ``QMixerLoss``.
 
 The three differ only in the mixer that turns the agents' chosen-action values into the value
-that is regressed onto a TD target:
+that is regressed onto a TD target, which each algorithm's module builds (``qmix.py``: a monotonic
+state-conditioned mixer; ``vdn.py``: a sum; ``iql.py``: none, every agent regresses its own value
+onto its own reward) before :func:`build_value_decomposition` assembles the rest.
 
-* QMIX: :class:`~warehouse_marl.modules.MonotonicMixer` on the global state (1- or 2-layer
-  hypernetworks), team reward;
-* VDN: TorchRL's ``VDNMixer`` (a sum), team reward;
-* IQL: no mixing — every agent regresses its own Q-value onto its own reward.
-
-Exploration is TorchRL's ``EGreedyModule`` with ε a pure function of the frame count
-(:class:`FrameEGreedy`); targets come from a target network updated by ``HardUpdate`` (every
-``target_update_interval`` updates) or ``SoftUpdate``. :class:`DecompositionLoss` adds double
-Q-learning (online argmax, target evaluation) to ``QMixerLoss``.
+This module holds their settings (:class:`ValueDecompositionSettings`), the agents' Q network
+(:func:`agent_q_network`: an MLP, or a GRU with ``model=gru``, trained on replayed sequences by
+:class:`~warehouse_marl.algorithms.recurrent.RecurrentDecompositionLoss`) and the exploration:
+TorchRL's ``EGreedyModule`` with ε a pure function of the frame count (:class:`FrameEGreedy`).
+Targets come from a target network updated by ``HardUpdate`` (every ``target_update_interval``
+updates) or ``SoftUpdate``; :class:`DecompositionLoss` adds double Q-learning (online argmax,
+target evaluation) to ``QMixerLoss``.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
-from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torch import nn
 from torchrl.data import Categorical
-from torchrl.modules import EGreedyModule, QValueModule, VDNMixer
-from torchrl.objectives import HardUpdate, SoftUpdate, ValueEstimators
-from torchrl.objectives.multiagent import QMixerLoss
-from torchrl.objectives.utils import distance_loss
+from torchrl.modules import EGreedyModule, QValueModule
+from torchrl.objectives import HardUpdate, SoftUpdate
 
 from warehouse_marl.algorithms.base import (
     AlgorithmParts,
@@ -33,11 +31,56 @@ from warehouse_marl.algorithms.base import (
     linear_schedule,
     n_step_return_step,
     per_agent_done_step,
-    register,
     reward_step,
 )
-from warehouse_marl.envs.keys import STATE
-from warehouse_marl.modules import MonotonicMixer, make_agent_network
+from warehouse_marl.algorithms.decomposition_loss import DecompositionLoss
+from warehouse_marl.algorithms.recurrent import (
+    HIDDEN,
+    RecurrentDecompositionLoss,
+    make_recurrent_q_network,
+    recurrent_env_transforms,
+)
+from warehouse_marl.algorithms.settings import OffPolicySettings, check_choice, check_positive
+from warehouse_marl.modules import make_agent_network
+
+# Why qmix and vdn register rewards=("team",): what their loss regresses is one value for the team.
+TEAM_VALUE = "its mixer regresses one team value onto one team reward"
+
+
+@dataclass
+class ValueDecompositionSettings(OffPolicySettings):
+    """Settings of the value-decomposition algorithms (qmix, vdn, iql), MLP or GRU agents."""
+
+    name: str = "qmix"
+    double_q: bool = True
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_anneal_frames: int = 50_000
+    mixing_embed_dim: int = 32
+    hypernet_layers: int = 2
+    hypernet_embed: int = 64
+    hypernet_shared_trunk: bool = False  # share the hypernetworks' first layer (faster, not EPyMARL's)
+    # Recurrent agents (model=gru): sequences replayed instead of transitions.
+    seq_len: int = 64  # steps per replayed sequence (episodes may start inside one)
+    sequences_per_update: int = 32
+    burn_in: int = 0  # leading steps that only warm the hidden state up
+    stored_hidden: bool = True  # start from the hidden state stored at collection (else zeros)
+    td_lambda: float = 0.0  # 0: TD(0) targets; in (0, 1]: TD(lambda) along the sequence
+    # "anywhere": windows start at any stored step; "episode": only at an episode start or a multiple
+    # of seq_len after one (windows tile episodes, as EPyMARL's whole-episode batches; no padding).
+    window_starts: str = "anywhere"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_positive("algo", seq_len=self.seq_len, sequences_per_update=self.sequences_per_update)
+        if not 0 <= self.burn_in < self.seq_len:
+            raise ValueError(f"algo.burn_in must be in 0..seq_len-1 ({self.seq_len - 1}), got {self.burn_in}")
+        if not 0 <= self.td_lambda <= 1:
+            raise ValueError(f"algo.td_lambda must be in [0, 1], got {self.td_lambda}")
+        check_choice("algo", "hypernet_layers", self.hypernet_layers, {1, 2})
+        check_choice("algo", "window_starts", self.window_starts, {"anywhere", "episode"})
+        if not 0 <= self.eps_end <= self.eps_start <= 1:
+            raise ValueError(f"need 0 <= algo.eps_end <= algo.eps_start <= 1, got {self.eps_end}, {self.eps_start}")
 
 
 def epsilon_at(frames: int, eps_start: float, eps_end: float, anneal_frames: int) -> float:
@@ -73,69 +116,6 @@ class FrameEGreedy(EGreedyModule):
         self.set_frames(self.frames + frames)
 
 
-class DecompositionLoss(QMixerLoss):
-    """``QMixerLoss`` with an optional double-Q target, exposed as :meth:`targets`.
-
-    With ``double_q=True`` the greedy next action comes from the online network and is evaluated
-    by the target network (van Hasselt et al.); with False the target is ``QMixerLoss``'s own (the
-    target network's greedy value). Both choose among the actions allowed by
-    ``("next", group, "action_mask")`` when the Q network has a mask (its ``QValueModule`` reads it).
-    """
-
-    def __init__(self, *args, double_q: bool = True, gamma: float = 0.99, keys: dict | None = None, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.double_q = double_q
-        self.gamma = gamma
-        if keys:  # before the value estimator is built, which checks its keys against the network
-            self.set_keys(**keys)
-        self.make_value_estimator(ValueEstimators.TD0, gamma=gamma)
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDict:
-        keys = self.tensor_keys
-        td = tensordict.clone(False)
-        with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
-            self.local_value_network(td)
-        chosen = td.get(keys.action_value).gather(-1, tensordict.get(keys.action).unsqueeze(-1))
-        td.set(keys.local_value, chosen)
-        with self.mixer_network_params.to_module(self.mixer_network, preserve_module_state=False):
-            self.mixer_network(td)
-        prediction = td.get(keys.global_value).squeeze(-1)
-        target = self.targets(tensordict).squeeze(-1)
-        with torch.no_grad():
-            tensordict.set(keys.priority, (prediction - target).pow(2).unsqueeze(-1), inplace=True)
-        return TensorDict({"loss": distance_loss(prediction, target, self.loss_function).mean()}, [])
-
-    @torch.no_grad()
-    def targets(self, tensordict: TensorDictBase) -> torch.Tensor:
-        """TD(0) targets ``r + gamma * (1 - terminated) * V(next)``, shaped as the mixer's output:
-        ``[*B, 1]`` (qmix, vdn: root ``("next", "reward" | "terminated")``) or ``[*B, n, 1]`` (iql:
-        per-agent keys). A truncated step (done, not terminated) bootstraps from its next observation.
-        An n-step transition (``algo.n_steps``) holds its discounted reward sum and discounts by
-        ``gamma ** steps_to_next_obs``."""
-        if self.double_q:
-            return self._double_q_target(tensordict)
-        return self.value_estimator.value_estimate(tensordict.clone(False), target_params=self._cached_target_params)
-
-    def _double_q_target(self, tensordict: TensorDictBase) -> torch.Tensor:
-        keys = self.tensor_keys
-        next_td = tensordict.get("next").clone(False)
-        with self.local_value_network_params.to_module(self.local_value_network, preserve_module_state=False):
-            greedy = self.local_value_network(next_td.clone(False)).get(keys.action)  # masked argmax
-        with self.target_local_value_network_params.to_module(self.local_value_network,
-                                                              preserve_module_state=False):
-            self.local_value_network(next_td)
-        next_td.set(keys.local_value, next_td.get(keys.action_value).gather(-1, greedy.unsqueeze(-1)))
-        with self.target_mixer_network_params.to_module(self.mixer_network, preserve_module_state=False):
-            self.mixer_network(next_td)
-        next_value = next_td.get(keys.global_value)
-        reward = tensordict.get(("next", keys.reward))
-        not_terminated = (~tensordict.get(("next", keys.terminated))).to(reward.dtype)
-        # n-step transitions (algo.n_steps) say how many steps ahead "next" lies: discount gamma^k
-        steps = tensordict.get(self.value_estimator.tensor_keys.steps_to_next_obs, None)
-        discount = self.gamma if steps is None else self.gamma ** steps.reshape(reward.shape).to(reward.dtype)
-        return reward + discount * not_terminated * next_value
-
-
 def make_q_network(env: EnvInfo, model) -> TensorDictSequential:
     """Observation -> per-agent action values -> greedy action (masked if the env has a mask)."""
     keys = env.keys
@@ -149,51 +129,53 @@ def make_q_network(env: EnvInfo, model) -> TensorDictSequential:
     )
 
 
-def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
+def agent_q_network(env: EnvInfo, algo: ValueDecompositionSettings, model) -> TensorDictSequential:
+    """The agents' shared Q network: :func:`make_q_network` (``model=mlp``) or
+    :func:`~warehouse_marl.algorithms.recurrent.make_recurrent_q_network` (``model=gru``)."""
+    if model.name != "gru":
+        return make_q_network(env, model)
+    if algo.n_steps > 1:
+        raise ValueError(f"algo.n_steps={algo.n_steps} applies to replayed transitions (model=mlp); recurrent agents "
+                         f"(model=gru) learn from replayed sequences: use algo.td_lambda for multi-step targets")
+    return make_recurrent_q_network(env, model)
+
+
+def build_value_decomposition(env: EnvInfo, algo: ValueDecompositionSettings, model,
+                              q_network: TensorDictSequential, mixer: TensorDictModule,
+                              per_agent: bool) -> AlgorithmParts:
+    """The parts of a value-decomposition algorithm around the agents' ``q_network``
+    (:func:`agent_q_network`) and ``mixer``.
+
+    ``mixer`` reads the agents' chosen-action values ``(group, "chosen_action_value")`` ``[*B, n, 1]``
+    (and whatever else it needs, e.g. the state) and writes the value regressed onto the TD target:
+    ``"chosen_action_value"`` ``[*B, 1]`` with ``per_agent=False`` (one team value, team reward at the
+    root), or back to ``(group, "chosen_action_value")`` with ``per_agent=True`` (every agent its own
+    value, reward and done flags). The loss is :class:`DecompositionLoss`, or
+    :class:`~warehouse_marl.algorithms.recurrent.RecurrentDecompositionLoss` for ``model=gru``.
+    """
     keys = env.keys
     local_value = keys.chosen_action_value
     recurrent = model.name == "gru"
-    if recurrent and algo.n_steps > 1:
-        raise ValueError(f"algo.n_steps={algo.n_steps} applies to replayed transitions (model=mlp); recurrent agents "
-                         f"(model=gru) learn from replayed sequences: use algo.td_lambda for multi-step targets")
-    if recurrent:
-        from warehouse_marl.algorithms.recurrent import make_recurrent_q_network
-
-        q_network = make_recurrent_q_network(env, model)
-    else:
-        q_network = make_q_network(env, model)
-    if mixer == "qmix":
-        mixer_module = TensorDictModule(
-            MonotonicMixer(env.state_shape, env.n_agents, algo.mixing_embed_dim, algo.hypernet_layers,
-                           algo.hypernet_embed, shared_trunk=algo.hypernet_shared_trunk, device=env.device),
-            in_keys=[local_value, STATE], out_keys=["chosen_action_value"])
-    elif mixer == "vdn":
-        mixer_module = TensorDictModule(VDNMixer(n_agents=env.n_agents, device=env.device),
-                                        in_keys=[local_value], out_keys=["chosen_action_value"])
-    else:  # independent learners: every agent's own value is its own target
-        mixer_module = TensorDictModule(nn.Identity(), in_keys=[local_value], out_keys=[local_value])
     loss_keys = {"action": keys.action, "action_value": keys.action_value, "local_value": local_value}
-    if mixer == "iql":  # per-agent values, rewards and done flags
+    if per_agent:  # per-agent values, rewards and done flags
         loss_keys.update(global_value=local_value, reward=keys.reward, done=keys.done, terminated=keys.terminated)
-        prepare = chain(per_agent_done_step(env), reward_step(env, mixer, algo.reward))
+        prepare = chain(per_agent_done_step(env), reward_step(env, algo.reward))
     else:
-        prepare = reward_step(env, mixer, algo.reward)
+        prepare = reward_step(env, algo.reward, per_agent=False)
     common = dict(delay_value=True, action_space="categorical", loss_function=algo.loss_function,
                   double_q=algo.double_q, gamma=algo.gamma, keys=loss_keys)
     if recurrent:
-        from warehouse_marl.algorithms.recurrent import HIDDEN, RecurrentDecompositionLoss, recurrent_env_transforms
-
-        loss = RecurrentDecompositionLoss(q_network, mixer_module, burn_in=algo.burn_in, td_lambda=algo.td_lambda,
+        loss = RecurrentDecompositionLoss(q_network, mixer, burn_in=algo.burn_in, td_lambda=algo.td_lambda,
                                           stored_hidden=algo.stored_hidden, env_info=env, **common)
         # The loss starts each window from the stored hidden state before its first step and unrolls
         # the rest itself: the collector's ("next", "rnn_hidden") is never read, and not stored.
         extra = {"sequence_replay": (algo.seq_len, algo.sequences_per_update), "unread_keys": (("next", HIDDEN),),
                  "env_transforms": lambda: recurrent_env_transforms(env, model)}
     else:
-        loss = DecompositionLoss(q_network, mixer_module, **common)
+        loss = DecompositionLoss(q_network, mixer, **common)
         extra = {}
         prepare = chain(prepare, n_step_return_step(env, algo.n_steps, algo.gamma,
-                                                    keys.reward if mixer == "iql" else "reward", loss))
+                                                    keys.reward if per_agent else "reward", loss))
     if algo.target_update == "hard":
         target_updater = HardUpdate(loss, value_network_update_interval=algo.target_update_interval)
     elif algo.target_update == "soft":
@@ -216,20 +198,3 @@ def _build(env: EnvInfo, algo, model, mixer: str) -> AlgorithmParts:
         **extra,
     )
 
-
-@register("qmix", needs_state=True)
-def build_qmix(env: EnvInfo, algo, model) -> AlgorithmParts:
-    """QMIX: monotonic state-conditioned mixing of the agents' values."""
-    return _build(env, algo, model, "qmix")
-
-
-@register("vdn")
-def build_vdn(env: EnvInfo, algo, model) -> AlgorithmParts:
-    """VDN: the team value is the sum of the agents' values."""
-    return _build(env, algo, model, "vdn")
-
-
-@register("iql")
-def build_iql(env: EnvInfo, algo, model) -> AlgorithmParts:
-    """Independent Q-learning: each agent learns its own Q-function from its own reward."""
-    return _build(env, algo, model, "iql")

@@ -11,6 +11,7 @@ from __future__ import annotations
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from warehouse_marl.algorithms import ALGORITHMS
 from warehouse_marl.envs.seam import FAMILIES
 from warehouse_marl.training.settings import (  # noqa: F401  (re-exported: the schemas' historical home)
     AlgoSettings,
@@ -29,8 +30,11 @@ from warehouse_marl.training.settings import (  # noqa: F401  (re-exported: the 
     protocol_episode_steps,
 )
 
-ALGO_SCHEMAS = {"ppo_schema": PPOSettings, "value_decomposition_schema": ValueDecompositionSettings,
-                "sac_schema": SACSettings, "random_schema": RandomSettings}
+
+def algo_schemas() -> dict[str, type[AlgoSettings]]:
+    """``{"<name>_schema": settings class}`` of every registered algorithm (what ``conf/algo/<name>.yaml``
+    extends), read from the registry when called, so that an algorithm registered later is included."""
+    return {f"{algorithm.name}_schema": algorithm.settings_class for algorithm in ALGORITHMS.values()}
 
 
 def register_schemas() -> None:
@@ -41,7 +45,7 @@ def register_schemas() -> None:
     register_resolvers()
     store = ConfigStore.instance()
     store.store(name="train_schema", node=TrainConfig)
-    for name, schema in ALGO_SCHEMAS.items():
+    for name, schema in algo_schemas().items():
         store.store(group="algo", name=name, node=schema)
     for family in FAMILIES.values():
         store.store(group="env", name=f"{family.name}_schema", node=family.settings_class)

@@ -13,6 +13,8 @@ every landmark and agent, that learns faster within 30k steps than a critic that
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule
@@ -28,8 +30,33 @@ from warehouse_marl.algorithms.base import (
     reward_step,
 )
 from warehouse_marl.algorithms.ppo import make_categorical_actor
+from warehouse_marl.algorithms.settings import OffPolicySettings, check_choice
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic, make_agent_network
+
+# ``algo.critic``: what the twin Q-networks read besides the agent's observation (see SACSettings).
+CRITICS = ("state", "joint_actions", "local")
+
+
+@dataclass
+class SACSettings(OffPolicySettings):
+    """Settings of MASAC."""
+
+    name: str = "masac"
+    # RWARE's rewards are sparse and small: a large initial temperature drowns them (the paper's
+    # MASAC "learned nothing" with defaults); these values learn the easy corridor in 300k frames.
+    alpha_init: float = 0.05
+    target_entropy_weight: float = 0.2
+    target_update: str = "soft"
+    loss_function: str = "smooth_l1"
+    # What the twin Q-networks read besides the agent's observation: "state" (the global state) or
+    # "joint_actions" (the state and the other agents' actions, as the paper's MASAC critic) or
+    # "local" (nothing: independent critics on the agent's own observation).
+    critic: str = "state"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        check_choice("algo", "critic", self.critic, CRITICS)
 
 
 class JointActionDiscreteSACLoss(DiscreteSACLoss):
@@ -51,13 +78,13 @@ class JointActionDiscreteSACLoss(DiscreteSACLoss):
         return super()._compute_target(tensordict)
 
 
-def critic_reads_state(algo) -> bool:
+def critic_reads_state(algo: SACSettings) -> bool:
     """Whether MASAC's twin Q-networks read the global ``"state"``: every critic but ``local``."""
     return algo.critic != "local"
 
 
-@register("masac", needs_state=critic_reads_state, without_state="algo.critic=local")
-def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
+@register("masac", SACSettings, needs_state=critic_reads_state, without_state="algo.critic=local")
+def build_masac(env: EnvInfo, algo: SACSettings, model) -> AlgorithmParts:
     """MASAC: decentralised categorical actors, twin Q-networks (state-conditioned by default), learned temperature."""
     keys = env.keys
     actor = make_categorical_actor(env, model, masked_neg_inf=-1e8)
@@ -89,7 +116,7 @@ def build_masac(env: EnvInfo, algo, model) -> AlgorithmParts:
         greedy_policy=actor,
         off_policy=True,
         loss_terms=("loss_actor", "loss_qvalue", "loss_alpha"),
-        prepare=chain(per_agent_done_step(env), reward_step(env, "masac", algo.reward),
+        prepare=chain(per_agent_done_step(env), reward_step(env, algo.reward),
                       n_step_return_step(env, algo.n_steps, algo.gamma, keys.reward, loss)),
         target_updater=SoftUpdate(loss, tau=algo.target_tau),
         extra_metrics=lambda: {"alpha": float(loss.log_alpha.detach().exp())},
