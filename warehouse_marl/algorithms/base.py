@@ -163,6 +163,7 @@ def default_reward(name: str) -> str:
 
 def check_reward(name: str, reward: str) -> None:
     """Raise a ValueError naming the choices unless ``reward`` is valid for algorithm ``name``."""
+    reward = str(reward)  # a settings Choice member formats as its value
     if reward not in REWARDS:
         raise ValueError(f"algo.reward={reward!r} is not valid; valid choices: {sorted(REWARDS)}")
     algorithm = get_algorithm(name)
@@ -252,6 +253,7 @@ def reward_step(env: EnvInfo, reward: str, per_agent: bool = True) -> Prepare:
     * ``per_agent=True`` (iql, ippo, mappo, masac read ``("next", group, "reward")`` ``[*B, n, 1]``):
       ``individual`` keeps the env's per-agent rewards, ``team`` gives every agent the team reward.
     """
+    reward = str(reward)
     if reward not in REWARDS:
         raise ValueError(f"algo.reward={reward!r} is not valid; valid choices: {sorted(REWARDS)}")
     if not per_agent:

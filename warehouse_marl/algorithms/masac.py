@@ -30,12 +30,17 @@ from warehouse_marl.algorithms.base import (
     reward_step,
 )
 from warehouse_marl.algorithms.ppo import make_categorical_actor
-from warehouse_marl.algorithms.settings import OffPolicySettings, check_choice
+from warehouse_marl.algorithms.settings import Choice, LossFunction, OffPolicySettings, TargetUpdate, to_choice
 from warehouse_marl.envs.keys import STATE
 from warehouse_marl.modules import CentralisedAgentNetwork, JointActionCritic, make_agent_network
 
-# ``algo.critic``: what the twin Q-networks read besides the agent's observation (see SACSettings).
-CRITICS = ("state", "joint_actions", "local")
+
+class Critic(Choice):
+    """``algo.critic``: what the twin Q-networks read besides the agent's observation (see :class:`SACSettings`)."""
+
+    state = "state"
+    joint_actions = "joint_actions"
+    local = "local"
 
 
 @dataclass
@@ -47,16 +52,16 @@ class SACSettings(OffPolicySettings):
     # MASAC "learned nothing" with defaults); these values learn the easy corridor in 300k frames.
     alpha_init: float = 0.05
     target_entropy_weight: float = 0.2
-    target_update: str = "soft"
-    loss_function: str = "smooth_l1"
+    target_update: TargetUpdate = TargetUpdate.soft
+    loss_function: LossFunction = LossFunction.smooth_l1
     # What the twin Q-networks read besides the agent's observation: "state" (the global state) or
     # "joint_actions" (the state and the other agents' actions, as the paper's MASAC critic) or
     # "local" (nothing: independent critics on the agent's own observation).
-    critic: str = "state"
+    critic: Critic = Critic.state
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_choice("algo", "critic", self.critic, CRITICS)
+        self.critic = to_choice("algo", "critic", self.critic, Critic)
 
 
 class JointActionDiscreteSACLoss(DiscreteSACLoss):

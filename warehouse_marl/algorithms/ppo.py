@@ -28,11 +28,18 @@ from torchrl.modules.value_norm import PercentileValueNorm, RunningValueNorm, Va
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, linear_schedule, reward_step
-from warehouse_marl.algorithms.settings import AlgoSettings, check_choice, check_positive
+from warehouse_marl.algorithms.settings import AlgoSettings, Choice, check_positive, to_choice
 from warehouse_marl.modules import make_agent_network
 
-# ``algo.advantage_scaling``: see PPOSettings and make_advantage_norm / advantage_scaler.
-ADVANTAGE_SCALINGS = ("minibatch", "batch", "running", "percentile", "none")
+
+class AdvantageScaling(Choice):
+    """``algo.advantage_scaling``: see :class:`PPOSettings`, :func:`make_advantage_norm` and :func:`advantage_scaler`."""
+
+    minibatch = "minibatch"
+    batch = "batch"
+    running = "running"
+    percentile = "percentile"
+    none = "none"
 
 
 @dataclass
@@ -59,11 +66,11 @@ class PPOSettings(AlgoSettings):
     # "percentile": divided by max(1, the EMA'd 5-95 % range of the value targets) (DreamerV3): never
     #   amplified; learns slowly with RWARE's small returns;
     # "none": used as computed.
-    advantage_scaling: str = "batch"
+    advantage_scaling: AdvantageScaling = AdvantageScaling.batch
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        check_choice("algo", "advantage_scaling", self.advantage_scaling, ADVANTAGE_SCALINGS)
+        self.advantage_scaling = to_choice("algo", "advantage_scaling", self.advantage_scaling, AdvantageScaling)
         check_positive("algo", epochs=self.epochs, minibatch_size=self.minibatch_size, clip_epsilon=self.clip_epsilon)
         if self.entropy_coef_end is not None:
             if self.entropy_coef_end < 0:

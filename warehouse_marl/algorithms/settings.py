@@ -5,13 +5,19 @@ An algorithm's own settings class extends one of them in the algorithm's module 
 it registers (:func:`~warehouse_marl.algorithms.base.register`); ``algo.name`` is checked against
 the registry, so a settings class accepts exactly the algorithms registered with it (or with one of
 its bases). The Hydra app stores every registered class as the schema ``<name>_schema``.
+
+A field with a fixed set of values is typed with a :class:`Choice` (a ``StrEnum``): OmegaConf
+checks a composed value against it (naming the valid ones) before any run starts, YAML files,
+``config.yaml`` and checkpoints hold the plain string, and settings built in Python from a string
+get it converted by :func:`to_choice` (a ValueError names the valid choices).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Any
+from enum import StrEnum
+from typing import Any, TypeVar
 
 from warehouse_marl.algorithms.base import ALGORITHMS, check_reward, default_reward
 
@@ -28,6 +34,54 @@ def check_choice(owner: str, name: str, value: Any, choices: Iterable) -> None:
     choices = set(choices)
     if value not in choices:
         raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: {sorted(choices)}")
+
+
+class Choice(StrEnum):
+    """A setting's valid values, each member's name equal to its value (OmegaConf reads YAML values by
+    name). A member is a ``str``: it compares, hashes and formats as its value."""
+
+
+C = TypeVar("C", bound=Choice)
+
+
+def to_choice(owner: str, name: str, value: Any, choices: type[C]) -> C:
+    """``value`` (a member or its string) as a member of ``choices``; a ValueError names ``owner.name`` and the
+    valid choices otherwise."""
+    try:
+        return choices(value)
+    except ValueError:
+        raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: "
+                         f"{sorted(choice.value for choice in choices)}") from None
+
+
+class Reward(Choice):
+    """``algo.reward``: the env family's team reward, or each agent's own."""
+
+    individual = "individual"
+    team = "team"
+
+
+class Optimizer(Choice):
+    """``algo.optimizer``."""
+
+    adam = "adam"
+    rmsprop = "rmsprop"
+
+
+class TargetUpdate(Choice):
+    """``algo.target_update``: copy the online network every ``target_update_interval`` updates, or
+    Polyak-average it with ``target_tau`` after every update."""
+
+    hard = "hard"
+    soft = "soft"
+
+
+class LossFunction(Choice):
+    """``algo.loss_function``: the TD-error distance (TorchRL's ``distance_loss``)."""
+
+    l1 = "l1"
+    l2 = "l2"
+    smooth_l1 = "smooth_l1"
 
 
 def check_algorithm_name(settings: AlgoSettings) -> None:
@@ -48,7 +102,7 @@ class AlgoSettings:
 
     name: str = "ippo"
     lr: float = 5e-4
-    optimizer: str = "adam"
+    optimizer: Optimizer = Optimizer.adam
     max_grad_norm: float = 10.0
     gamma: float = 0.99
     num_envs: int = 64  # warehouses stepped together by the collector
@@ -57,19 +111,19 @@ class AlgoSettings:
     # unless a mixer regresses one team value) or "individual" (each agent's own reward).
     # None: the algorithm's default (the first of its registered rewards): team for qmix / vdn,
     # individual for the others.
-    reward: str | None = None
+    reward: Reward | None = None
 
     def __post_init__(self) -> None:
         check_algorithm_name(self)
-        if self.reward is None:
-            self.reward = default_reward(self.name)
+        self.reward = to_choice("algo", "reward", default_reward(self.name) if self.reward is None else self.reward,
+                                Reward)
         check_reward(self.name, self.reward)
         check_positive("algo", lr=self.lr, max_grad_norm=self.max_grad_norm, frames_per_batch=self.frames_per_batch,
                        num_envs=self.num_envs)
         if self.frames_per_batch % self.num_envs:
             raise ValueError(f"algo.frames_per_batch={self.frames_per_batch} must be a multiple of "
                              f"algo.num_envs={self.num_envs} (every warehouse takes the same number of steps)")
-        check_choice("algo", "optimizer", self.optimizer, {"adam", "rmsprop"})
+        self.optimizer = to_choice("algo", "optimizer", self.optimizer, Optimizer)
         if not 0 < self.gamma <= 1:
             raise ValueError(f"algo.gamma must be in (0, 1], got {self.gamma}")
 
@@ -83,8 +137,8 @@ class OffPolicySettings(AlgoSettings):
     updates_per_batch: int = 1
     warmup_frames: int = 0
     standardise_rewards: bool = False  # the paper: it "kills the sparse reward signal"
-    loss_function: str = "l2"
-    target_update: str = "hard"
+    loss_function: LossFunction = LossFunction.l2
+    target_update: TargetUpdate = TargetUpdate.hard
     target_update_interval: int = 200  # updates, for hard updates
     target_tau: float = 0.005  # for soft updates
     # TD(0) targets over n steps (TorchRL's MultiStepTransform): r_t + ... + γ^(n-1) r_(t+n-1) + γ^n V(s_(t+n)).
@@ -100,5 +154,5 @@ class OffPolicySettings(AlgoSettings):
         check_positive("algo", buffer_size=self.buffer_size, batch_size=self.batch_size,
                        updates_per_batch=self.updates_per_batch, target_update_interval=self.target_update_interval,
                        target_tau=self.target_tau, n_steps=self.n_steps)
-        check_choice("algo", "target_update", self.target_update, {"hard", "soft"})
-        check_choice("algo", "loss_function", self.loss_function, {"l1", "l2", "smooth_l1"})
+        self.target_update = to_choice("algo", "target_update", self.target_update, TargetUpdate)
+        self.loss_function = to_choice("algo", "loss_function", self.loss_function, LossFunction)

@@ -40,11 +40,18 @@ from warehouse_marl.algorithms.recurrent import (
     make_recurrent_q_network,
     recurrent_env_transforms,
 )
-from warehouse_marl.algorithms.settings import OffPolicySettings, check_choice, check_positive
+from warehouse_marl.algorithms.settings import Choice, OffPolicySettings, check_choice, check_positive, to_choice
 from warehouse_marl.modules import make_agent_network
 
 # Why qmix and vdn register rewards=("team",): what their loss regresses is one value for the team.
 TEAM_VALUE = "its mixer regresses one team value onto one team reward"
+
+
+class WindowStarts(Choice):
+    """``algo.window_starts`` (``model=gru``): where a replayed sequence may start."""
+
+    anywhere = "anywhere"
+    episode = "episode"
 
 
 @dataclass
@@ -68,7 +75,7 @@ class ValueDecompositionSettings(OffPolicySettings):
     td_lambda: float = 0.0  # 0: TD(0) targets; in (0, 1]: TD(lambda) along the sequence
     # "anywhere": windows start at any stored step; "episode": only at an episode start or a multiple
     # of seq_len after one (windows tile episodes, as EPyMARL's whole-episode batches; no padding).
-    window_starts: str = "anywhere"
+    window_starts: WindowStarts = WindowStarts.anywhere
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -78,7 +85,7 @@ class ValueDecompositionSettings(OffPolicySettings):
         if not 0 <= self.td_lambda <= 1:
             raise ValueError(f"algo.td_lambda must be in [0, 1], got {self.td_lambda}")
         check_choice("algo", "hypernet_layers", self.hypernet_layers, {1, 2})
-        check_choice("algo", "window_starts", self.window_starts, {"anywhere", "episode"})
+        self.window_starts = to_choice("algo", "window_starts", self.window_starts, WindowStarts)
         if not 0 <= self.eps_end <= self.eps_start <= 1:
             raise ValueError(f"need 0 <= algo.eps_end <= algo.eps_start <= 1, got {self.eps_end}, {self.eps_start}")
 

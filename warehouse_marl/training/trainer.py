@@ -65,7 +65,8 @@ def assemble(config: TrainConfig, num_envs: int, seed: int) -> PolicyAssembly:
 
 
 def config_dict(config: TrainConfig) -> dict[str, Any]:
-    return OmegaConf.to_container(OmegaConf.structured(config), resolve=True)
+    # enum_to_str: the settings' Choice fields are saved as their strings (a checkpoint holds no Enum class)
+    return OmegaConf.to_container(OmegaConf.structured(config), resolve=True, enum_to_str=True)
 
 
 def portable_config(config: TrainConfig) -> DictConfig:
