@@ -8,6 +8,7 @@ from torchrl.envs import RewardSum, StepCounter, TransformedEnv, check_env_specs
 from torchrl.envs.utils import step_mdp
 
 from warehouse_marl.envs import Action, RwareEnv
+from warehouse_marl.envs.continuous import ContinuousWarehouseEnv
 
 
 def random_actions(env: RwareEnv, generator: torch.Generator | None = None) -> torch.Tensor:
@@ -213,3 +214,35 @@ def test_runs_on_cuda():
         td["agents", "action"] = torch.randint(0, 5, (256, 2), device="cuda")
         _, td = env.step_and_maybe_reset(td)
     assert td["agents", "observation"].device.type == "cuda"
+
+
+@pytest.mark.parametrize("family_name", ["rware", "continuous"])
+def test_the_seam_restores_the_rng_of_either_warehouse_under_transforms(family_name):
+    # An exact resume restores the env's generator through the family, whatever wraps the env.
+    from warehouse_marl.envs import make_family
+    from warehouse_marl.envs.continuous.family import ContinuousSettings
+    from warehouse_marl.envs.rware.family import RwareSettings
+
+    settings = RwareSettings(name="r") if family_name == "rware" else ContinuousSettings(name="c")
+    family = make_family(settings)
+    env = TransformedEnv(family.make(4, seed=3, device="cpu", state=True), StepCounter())
+    env.reset()
+    saved = family.rng_state(env)
+    first = env.base_env.reset().get(("agents", "observation"))
+    family.set_rng_state(env, saved)
+    torch.testing.assert_close(env.base_env.reset().get(("agents", "observation")), first)
+
+
+@pytest.mark.parametrize("make_env, n_actions", [
+    (lambda: RwareEnv("tiny-2ag", num_envs=2, seed=0), 5),
+    (lambda: ContinuousWarehouseEnv(num_envs=2, seed=0), 6),
+], ids=["rware", "continuous"])
+def test_out_of_range_actions_name_the_range_of_the_action_spec(make_env, n_actions):
+    env = make_env()
+    td = env.reset()
+    assert env.full_action_spec["agents", "action"].space.n == n_actions
+    td["agents", "action"] = torch.full((2, env.n_agents), n_actions, dtype=torch.int32)
+    with pytest.raises(ValueError, match=rf"out of range: got values \[{n_actions}, .*0\.\.{n_actions - 1} \(0=NOOP"):
+        env.step(td)
+    td["agents", "action"] = torch.full((2, env.n_agents), n_actions - 1, dtype=torch.int32)
+    assert env.step(td)["next", "agents", "reward"].shape == (2, env.n_agents, 1)  # int32 is accepted

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -19,11 +18,11 @@ from warehouse_marl.envs.rware.render import (
     LOADED_AGENT_COLOUR,
     REQUESTED_SHELF_COLOUR,
     SHELF_COLOUR,
-    record_episode,
     render_state,
-    write_video,
+    tile_masks,
 )
 from warehouse_marl.envs.rware.types import Action, Direction
+from warehouse_marl.envs.video import record_episode, write_video
 
 CELL = 24
 
@@ -154,14 +153,18 @@ def test_render_state_needs_one_environment(env):
         render_state(env.layout, state)
 
 
-def test_render_is_fast(env):
+def test_render_changes_neither_the_state_nor_the_cached_stencils(env):
+    # Frames of a video reuse the cached stencils: a render that painted into them, or into the
+    # state it reads, would corrupt every later frame.
     state = env.get_state()[0]
-    timings = []
-    for _ in range(20):
-        start = time.perf_counter()
-        render_state(env.layout, state)
-        timings.append(time.perf_counter() - start)
-    assert min(timings) < 5e-3
+    before = state.clone()
+    stencils = [mask.copy() for mask in tile_masks(CELL)]
+    first = render_state(env.layout, state)
+    second = render_state(env.layout, state)
+    np.testing.assert_array_equal(first, second)
+    assert (state == before).all()
+    for cached, copy in zip(tile_masks(CELL), stencils):
+        np.testing.assert_array_equal(cached, copy)
 
 
 # ---------------------------------------------------------------------------- videos

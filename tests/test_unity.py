@@ -75,7 +75,7 @@ def test_without_mlagents_the_family_says_how_to_install():
 def test_settings_refuse_bad_values():
     with pytest.raises(ValueError, match=r"reward_signal='team' is not valid; valid choices: \['reward', "):
         UnitySettings(reward_signal="team")
-    with pytest.raises(ValueError, match="max_steps must be >= 1"):
+    with pytest.raises(ValueError, match="max_steps must be an integer >= 1"):
         UnitySettings(max_steps=0)
     with pytest.raises(ValueError, match="state='native' is not valid|no native global state"):
         from warehouse_marl.envs.unity.family import UnityFamily

@@ -12,7 +12,7 @@ import time
 import torch
 
 from warehouse_marl.envs import RwareEnv
-from warehouse_marl.envs.rware.render import record_episode
+from warehouse_marl.envs.video import record_episode
 
 
 def main(argv: list[str] | None = None) -> None:

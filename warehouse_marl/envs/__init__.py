@@ -14,7 +14,9 @@ size ``[B]``, ``n`` agents). Its keys:
 
 ``get_state()`` / ``set_state(td)`` read and write the whole simulator state (positions ``(x, y)``,
 headings :class:`Direction`, carried shelves, the request queue, the step count); ``render(i)``
-draws warehouse ``i`` as an RGB array and :func:`record_episode` writes a GIF/MP4 of one episode.
+draws warehouse ``i`` as an RGB array and :func:`record_episode` writes a GIF/MP4 of one episode
+(of any env). :class:`BatchedWarehouseEnv` is the TorchRL side RWARE and the continuous warehouse
+share (specs, output, partial resets, action checks, seeding, state access, render guards).
 :func:`task_parameters` parses the task-id grammar (``tiny-2ag``, ``rware-small-4ag-hard-v2``,
 ``rware-2x3-8h-4ag-4req-global-v2``, ...) and a :class:`Layout` is a custom floor plan
 (``RwareEnv(layout="x.x\\n...\\n.g.")``). :class:`RwareParallelEnv` is the PettingZoo
@@ -26,11 +28,14 @@ group, ``n_agents``, observation shape, ``n_actions``, ``state_shape``, masks);
 :func:`make_family` are the seam; :class:`PlanarSymmetry` is the rotations and mirrors a planar family
 (MPE's ``simple_spread``) declares for replay augmentation.
 
-Importing this package needs only torch, torchrl and tensordict: the PettingZoo adapter
-(pettingzoo, gymnasium), mpe2 and vmas are imported when first used; GIFs need Pillow, MP4s the
-``video`` extra.
+Importing this package registers the shipped families with the seam (the seam itself imports no
+family) and needs only torch, torchrl and tensordict: the PettingZoo adapter (pettingzoo,
+gymnasium), mpe2, vmas and mlagents-envs are imported when first used; GIFs need imageio (with
+Pillow), MP4s the ``video`` extra.
 """
 
+from warehouse_marl.envs import families  # noqa: F401  (fills the seam's registry: FAMILIES)
+from warehouse_marl.envs.batched import BatchedWarehouseEnv
 from warehouse_marl.envs.keys import MultiAgentKeys
 from warehouse_marl.envs.rware import (
     PARAMETER_NAMES,
@@ -45,14 +50,15 @@ from warehouse_marl.envs.rware import (
     make_config,
     task_parameters,
 )
-from warehouse_marl.envs.rware.render import record_episode, render_state
+from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.seam import FAMILIES, EnvFamily, EnvSettings, make_family, register_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo
 from warehouse_marl.envs.symmetry import PlanarSymmetry
-from warehouse_marl.envs.video import write_video
+from warehouse_marl.envs.video import record_episode, write_video
 
 __all__ = [
     "Action",
+    "BatchedWarehouseEnv",
     "ConcatAgentObservations",
     "Direction",
     "EnvFamily",

@@ -10,9 +10,17 @@ Everything else the algorithms need — the agent group, observation shape and d
 of discrete actions, the global ``"state"``, action masks, per-agent or shared done flags — is
 read from the environment's specs by :class:`~warehouse_marl.envs.spec_info.EnvInfo`.
 
+What families share lives here once: the team-reward rule (:meth:`EnvFamily.team_reward`, from the
+family's :meth:`~EnvFamily.shared_reward`), the RNG state of an env with a ``generator``
+(:meth:`~EnvFamily.rng_state`), the episode length (:meth:`~EnvFamily.episode_length`, from the
+family's :meth:`~EnvFamily.episode_limit` or its :attr:`~EnvFamily.default_episode_length`), the
+unwrapping of a ``TransformedEnv`` (:func:`unwrapped`); argument checks are in
+:mod:`~warehouse_marl.envs.arguments`.
+
 To add a family: subclass :class:`EnvFamily` in ``envs/<family>...``, give it a ``Settings``
-dataclass, decorate it with :func:`register_family`, and add a ``conf/env/<name>.yaml`` whose
-defaults list ``<family>_schema``.
+dataclass, decorate it with :func:`register_family`, import its module from ``envs/families.py``
+(the seam never imports a family: the envs package fills the registry), and add a
+``conf/env/<name>.yaml`` whose defaults list ``<family>_schema``.
 """
 
 from __future__ import annotations
@@ -23,8 +31,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 import torch
-from torchrl.envs import EnvBase
+from torchrl.envs import EnvBase, TransformedEnv
 
+from warehouse_marl.envs.arguments import one_of
 from warehouse_marl.envs.keys import STATS, MultiAgentKeys
 from warehouse_marl.envs.symmetry import PlanarSymmetry
 
@@ -54,8 +63,7 @@ class EnvSettings:
     action_mask: bool = False
 
     def __post_init__(self) -> None:
-        if self.state not in STATE_SOURCES:
-            raise ValueError(f"env.state={self.state!r} is not valid; valid choices: {list(STATE_SOURCES)}")
+        one_of("env.state", self.state, STATE_SOURCES)
 
 
 def set_parameters(overrides: Any) -> dict[str, Any]:
@@ -75,6 +83,8 @@ class EnvFamily(ABC):
             the loop sums them per episode and logs them (``train/<name>``, ``eval/<name>``).
         native_state: whether the env can emit its own ``"state"`` (else ``state=native`` is an error).
         supports_action_mask: whether ``action_mask=true`` is possible.
+        default_episode_length: the steps of an episode when the settings set no limit (None: the
+            family always knows its limit from :meth:`episode_limit`).
     """
 
     name: ClassVar[str]
@@ -82,6 +92,7 @@ class EnvFamily(ABC):
     stats: ClassVar[tuple[str, ...]] = ()
     native_state: ClassVar[bool] = False
     supports_action_mask: ClassVar[bool] = False
+    default_episode_length: ClassVar[int | None] = None
 
     def __init__(self, settings: EnvSettings):
         if settings.state == "native" and not self.native_state:
@@ -97,9 +108,20 @@ class EnvFamily(ABC):
         """A TorchRL env of batch ``[num_envs]`` seeded with ``seed``; with ``state=True`` it must emit a
         root ``"state"`` when ``settings.state == "native"`` (``concat`` is added by the loop)."""
 
-    @abstractmethod
+    def episode_limit(self) -> int | None:
+        """The step limit the settings give an episode, or None when they set none (the default)."""
+        return None
+
     def episode_length(self) -> int:
-        """The longest episode (steps): evaluation runs this many steps."""
+        """The longest episode (steps): evaluation runs this many steps; :meth:`episode_limit`, else the
+        family's :attr:`default_episode_length`."""
+        limit = self.episode_limit()
+        if limit is None:
+            limit = self.default_episode_length
+        if limit is None:
+            raise ValueError(f"{self.describe()} sets no episode limit and the {self.name} family has no default: "
+                             f"set one in env.overrides")
+        return int(limit)
 
     def present_stats(self, env: EnvBase) -> tuple[str, ...]:
         """The declared :attr:`stats` that ``env``'s observation spec actually holds."""
@@ -110,13 +132,15 @@ class EnvFamily(ABC):
         """True when every observation value is a small non-negative integer (stored as uint8)."""
         return False
 
-    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
-        """The team's reward ``[*B, 1]`` from the per-agent rewards ``[*B, n, 1]``: their sum by default.
+    def shared_reward(self) -> bool:
+        """True when every agent is paid the same shared reward (RWARE's ``global``, the continuous
+        warehouse's ``team``, Unity's ``group_reward``); False (the default) for per-agent rewards."""
+        return False
 
-        A family whose agents all receive the same shared reward overrides this so that a shared
-        payment is counted once.
-        """
-        return reward.sum(-2)
+    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
+        """The team's reward ``[*B, 1]`` from the per-agent rewards ``[*B, n, 1]``: their sum, or their
+        mean when :meth:`shared_reward` (each agent got the same payment: the team earned it once)."""
+        return reward.mean(-2) if self.shared_reward() else reward.sum(-2)
 
     # ------------------------------------------------------------------ optional capabilities
     can_render: ClassVar[bool] = False
@@ -131,14 +155,33 @@ class EnvFamily(ABC):
         return None
 
     def rng_state(self, env: EnvBase) -> torch.Tensor | None:
-        """The env's random-number state for an exact resume, or None when it cannot be read."""
-        return None
+        """The env's random-number state for an exact resume: its ``generator``'s (a ``torch.Generator``,
+        as :class:`~warehouse_marl.envs.batched.BatchedWarehouseEnv` has), or None when it has none."""
+        generator = env_generator(env)
+        return None if generator is None else generator.get_state()
 
     def set_rng_state(self, env: EnvBase, state: torch.Tensor) -> None:
-        raise NotImplementedError
+        """Restore what :meth:`rng_state` returned."""
+        generator = env_generator(env)
+        if generator is None:
+            raise NotImplementedError(f"{self.name} environments have no generator to restore")
+        generator.set_state(state)
 
     def describe(self) -> str:
         return f"{self.settings.name} ({self.name}: {self.settings.task})"
+
+
+def unwrapped(env: EnvBase) -> EnvBase:
+    """The env under any ``TransformedEnv`` layers."""
+    while isinstance(env, TransformedEnv):
+        env = env.base_env
+    return env
+
+
+def env_generator(env: EnvBase) -> torch.Generator | None:
+    """The ``torch.Generator`` an env (under its transforms) draws from, if it exposes one as ``generator``."""
+    generator = getattr(unwrapped(env), "generator", None)
+    return generator if isinstance(generator, torch.Generator) else None
 
 
 FAMILIES: dict[str, type[EnvFamily]] = {}
@@ -151,9 +194,8 @@ def register_family(cls: type[EnvFamily]) -> type[EnvFamily]:
 
 
 def make_family(settings: EnvSettings) -> EnvFamily:
-    """The registered family named by ``settings.family``, built from ``settings``."""
-    import warehouse_marl.envs.families  # noqa: F401  (registers the shipped families)
-
+    """The registered family named by ``settings.family``, built from ``settings`` (the shipped families
+    are registered when the envs package is imported)."""
     if settings.family not in FAMILIES:
         raise ValueError(f"env.family={settings.family!r} is not a registered environment family; valid "
                          f"choices: {sorted(FAMILIES)}")

@@ -37,6 +37,7 @@ class VmasSettings(EnvSettings):
 class VmasFamily(EnvFamily):
     name = "vmas"
     settings_class = VmasSettings
+    default_episode_length = 100  # VMAS scenarios run forever; this is their max_steps unless set
 
     def __init__(self, settings: VmasSettings):
         super().__init__(settings)
@@ -46,15 +47,15 @@ class VmasFamily(EnvFamily):
             raise ImportError("VMAS environments need the vmas package: pip install 'warehouse-marl[vmas]'") from error
         if settings.task not in vmas.scenarios:
             raise ValueError(f"unknown VMAS scenario {settings.task!r}; valid choices: {sorted(vmas.scenarios)}")
-        self._max_steps = int(self.parameters.pop("max_steps", None) or 100)
+        self._max_steps = self.parameters.pop("max_steps", None) or None
 
     def make(self, num_envs: int, *, seed: int, device: torch.device | str, state: bool) -> EnvBase:
         from torchrl.envs import VmasEnv
         from torchrl.envs.libs.pettingzoo import MarlGroupMapType
 
         return VmasEnv(self.settings.task, num_envs=num_envs, continuous_actions=False, categorical_actions=True,
-                       max_steps=self._max_steps, seed=seed, device=device,
+                       max_steps=self.episode_length(), seed=seed, device=device,
                        group_map=MarlGroupMapType.ALL_IN_ONE_GROUP, **self.parameters)
 
-    def episode_length(self) -> int:
+    def episode_limit(self) -> int | None:
         return self._max_steps

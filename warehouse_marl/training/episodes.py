@@ -8,18 +8,16 @@ divided by the number of agents (the unit of papers that report the mean over ag
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from pathlib import Path
+from collections.abc import Sequence
 
-import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
-from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from warehouse_marl.envs.keys import STATS
 from warehouse_marl.envs.spec_info import EnvInfo
-from warehouse_marl.envs.video import write_video
+from warehouse_marl.envs.video import record_episode  # noqa: F401  (one episode video: envs.video)
 
 
 def _per_step(batch: TensorDictBase, env: EnvInfo, stats: Sequence[str]) -> dict[str, torch.Tensor]:
@@ -95,21 +93,3 @@ def evaluate_policy(parts, env: EnvBase, info: EnvInfo, max_steps: int, stats: S
         results.update(run_episodes(parts.greedy_policy, env, info, max_steps, stats, prefix="eval_sampled",
                                     exploration=ExplorationType.RANDOM))
     return results
-
-
-@torch.no_grad()
-def record_episode(env: EnvBase, path: str | Path, render: Callable[[EnvBase], np.ndarray], policy=None,
-                   max_steps: int = 500, fps: int = 10) -> Path:
-    """Play one episode of environment 0 of ``env`` with ``policy`` (deterministic; random actions
-    without one) and write ``render(env)``'s frames to ``path`` (``.gif`` or ``.mp4``)."""
-    with set_exploration_type(ExplorationType.DETERMINISTIC):
-        tensordict = env.reset()
-        frames = [render(env)]
-        for _ in range(max_steps):
-            tensordict = policy(tensordict) if policy is not None else env.rand_action(tensordict)
-            tensordict = env.step(tensordict)
-            frames.append(render(env))
-            if bool(tensordict.get(("next", "done"))[0].any()):
-                break
-            tensordict = env.maybe_reset(step_mdp(tensordict))
-    return write_video(frames, path, fps=fps)

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import math
 from dataclasses import dataclass, fields
 from typing import Any
+
+from warehouse_marl.envs.arguments import integer_at_least, non_negative_number, one_of, positive_number
 
 REWARD_TYPES = ("individual", "team")
 OBSERVATION_LAYOUTS = ("lidar", "paper")
@@ -86,27 +87,16 @@ class ContinuousWarehouseConfig:
         positive = ("width", "height", "robot_radius", "shelf_length", "shelf_depth", "zone_radius", "pickup_range",
                     "move_speed", "turn_speed_deg", "physics_dt", "lidar_range")
         for name in positive:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+            positive_number(name, getattr(self, name))
         for name, low in (("n_robots", 1), ("shelf_columns", 0), ("shelf_rows", 0), ("n_packages", 1),
                           ("request_queue_size", 1), ("n_zones", 1), ("substeps", 1), ("max_steps", 1),
                           ("n_rays", 1)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+            integer_at_least(name, getattr(self, name), low)
         for name in ("shaping", "collision_penalty"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"{name} must be a number >= 0, got {value!r}")
-        if self.reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type={self.reward_type!r} is not valid; valid choices: {list(REWARD_TYPES)}")
-        if self.shaping_potential not in SHAPING_POTENTIALS:
-            raise ValueError(f"shaping_potential={self.shaping_potential!r} is not valid; valid choices: "
-                             f"{list(SHAPING_POTENTIALS)}")
-        if self.observation_layout not in OBSERVATION_LAYOUTS:
-            raise ValueError(f"observation_layout={self.observation_layout!r} is not valid; valid choices: "
-                             f"{list(OBSERVATION_LAYOUTS)}")
+            non_negative_number(name, getattr(self, name))
+        one_of("reward_type", self.reward_type, REWARD_TYPES)
+        one_of("shaping_potential", self.shaping_potential, SHAPING_POTENTIALS)
+        one_of("observation_layout", self.observation_layout, OBSERVATION_LAYOUTS)
         if self.observation_layout == "paper" and self.lidar_hit_types:
             raise ValueError("lidar_hit_types needs observation_layout='lidar' (the paper's layout has no LIDAR)")
         if self.request_queue_size > self.n_packages:

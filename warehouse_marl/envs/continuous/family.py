@@ -11,7 +11,7 @@ from torchrl.envs import EnvBase
 
 from warehouse_marl.envs.continuous.config import make_config
 from warehouse_marl.envs.continuous.env import STAT_KEYS, ContinuousWarehouseEnv
-from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
+from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family, unwrapped
 
 
 @dataclass
@@ -82,31 +82,16 @@ class ContinuousFamily(EnvFamily):
                                       action_mask=settings.action_mask, compile_dynamics=settings.compile,
                                       **self.parameters)
 
-    def episode_length(self) -> int:
+    def episode_limit(self) -> int:
         return self.config.max_steps
 
-    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
-        # A team reward pays every robot for each delivery: the team earned it once.
-        if self.config.reward_type == "team":
-            return reward.mean(-2)
-        return reward.sum(-2)
+    def shared_reward(self) -> bool:
+        return self.config.reward_type == "team"  # a team reward pays every robot for each delivery
 
     def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:
-        return _base(env).render(env_index)
-
-    def rng_state(self, env: EnvBase) -> torch.Tensor:
-        return _base(env)._generator.get_state()
-
-    def set_rng_state(self, env: EnvBase, state: torch.Tensor) -> None:
-        _base(env)._generator.set_state(state)
+        return unwrapped(env).render(env_index)
 
     def describe(self) -> str:
         config = self.config
         return (f"{self.settings.name} (continuous {self.settings.task}, {config.n_robots} robots, "
                 f"{config.n_rays} LIDAR rays, {config.max_steps}-step episodes)")
-
-
-def _base(env: EnvBase) -> ContinuousWarehouseEnv:
-    from torchrl.envs import TransformedEnv
-
-    return env.base_env if isinstance(env, TransformedEnv) else env

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from warehouse_marl.envs.arguments import integer_at_least
 from warehouse_marl.envs.continuous import dynamics, lidar
 from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig
 from warehouse_marl.envs.continuous.layout import Layout
@@ -30,9 +31,7 @@ def render_state(config: ContinuousWarehouseConfig, layout: Layout, observer: Ob
                  pixels_per_metre: int = 32, lidar_rays: bool = True) -> np.ndarray:
     """``[round(height * ppm), round(width * ppm), 3]`` uint8 of the first environment of ``state``
     (north = +y is up)."""
-    if isinstance(pixels_per_metre, bool) or not isinstance(pixels_per_metre, int) or pixels_per_metre < 4:
-        raise ValueError(f"pixels_per_metre must be an integer >= 4, got {pixels_per_metre!r}")
-    scale = pixels_per_metre
+    scale = integer_at_least("pixels_per_metre", pixels_per_metre, 4)
     height_px, width_px = round(config.height * scale), round(config.width * scale)
     image = np.empty((height_px, width_px, 3), dtype=np.uint8)
     image[:] = FLOOR

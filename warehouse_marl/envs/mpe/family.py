@@ -8,6 +8,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.arguments import one_of
 from warehouse_marl.envs.keys import STATE, MultiAgentKeys
 from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
 from warehouse_marl.envs.symmetry import PlanarSymmetry
@@ -40,8 +41,7 @@ class MpeSettings(EnvSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.backend not in BACKENDS:
-            raise ValueError(f"env.backend={self.backend!r} is not valid; valid choices: {list(BACKENDS)}")
+        one_of("env.backend", self.backend, BACKENDS)
 
 
 @register_family
@@ -70,7 +70,7 @@ class MpeFamily(EnvFamily):
         return MpeEnv(self.settings.task, num_envs=num_envs, seed=seed, device=str(device),
                       return_state=return_state, **self.parameters)
 
-    def episode_length(self) -> int:
+    def episode_limit(self) -> int:
         return self._max_cycles
 
     def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:

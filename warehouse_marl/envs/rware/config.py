@@ -9,7 +9,7 @@ from enum import Enum
 from typing import Any
 
 from warehouse_marl.envs.rware.layout import Layout
-from warehouse_marl.envs.rware.tasks import task_parameters
+from warehouse_marl.envs.rware.tasks import DEFAULT_MAX_STEPS, task_parameters
 from warehouse_marl.envs.rware.types import DEFAULT_IMAGE_LAYERS, ImageLayer, ObservationType, RewardType
 
 
@@ -25,7 +25,7 @@ class WarehouseConfig:
     sensor_range: int = 1
     request_queue_size: int = 2
     max_inactivity_steps: int | None = None
-    max_steps: int | None = 500
+    max_steps: int | None = DEFAULT_MAX_STEPS
     reward_type: RewardType = RewardType.INDIVIDUAL
     layout: str | None = None
     observation_type: ObservationType = ObservationType.FLATTENED

@@ -9,10 +9,10 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
-from warehouse_marl.envs.rware.config import make_config
+from warehouse_marl.envs.rware.config import DEFAULT_MAX_STEPS, make_config
 from warehouse_marl.envs.rware.rware_env import STAT_KEYS, RwareEnv
 from warehouse_marl.envs.rware.types import ObservationType, RewardType
-from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
+from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family, unwrapped
 
 
 @dataclass
@@ -58,6 +58,7 @@ class RwareFamily(EnvFamily):
     native_state = True
     supports_action_mask = True
     can_render = True
+    default_episode_length = DEFAULT_MAX_STEPS  # evaluation's length when neither limit is set
 
     def __init__(self, settings: RwareSettings):
         super().__init__(settings)
@@ -69,28 +70,18 @@ class RwareFamily(EnvFamily):
                         include_state=state and settings.state == "native", action_mask=settings.action_mask,
                         compile_dynamics=settings.compile, **self.parameters)
 
-    def episode_length(self) -> int:
-        config = self.config
-        return config.max_steps or config.max_inactivity_steps or 500
+    def episode_limit(self) -> int | None:
+        return self.config.max_steps or self.config.max_inactivity_steps
 
     def integer_observations(self) -> bool:
         return (not self.config.normalised_coordinates
                 and self.config.observation_type in (ObservationType.FLATTENED, ObservationType.IMAGE))
 
-    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
-        # GLOBAL pays every agent for each delivery: the team earned it once.
-        if self.config.reward_type == RewardType.GLOBAL:
-            return reward.mean(-2)
-        return reward.sum(-2)
+    def shared_reward(self) -> bool:
+        return self.config.reward_type == RewardType.GLOBAL  # GLOBAL pays every agent for each delivery
 
     def render(self, env: EnvBase, env_index: int = 0) -> np.ndarray:
-        return env.render(env_index)
-
-    def rng_state(self, env: EnvBase) -> torch.Tensor:
-        return env._generator.get_state()
-
-    def set_rng_state(self, env: EnvBase, state: torch.Tensor) -> None:
-        env._generator.set_state(state)
+        return unwrapped(env).render(env_index)
 
     def describe(self) -> str:
         return f"{self.settings.name} (rware {self.settings.task}, {self.config.n_agents} agents, " \

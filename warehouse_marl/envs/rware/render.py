@@ -1,4 +1,4 @@
-"""Headless rendering of warehouse states to RGB frames, GIFs and MP4s (numpy + Pillow only).
+"""Headless rendering of warehouse states to RGB frames (numpy only; videos: :mod:`warehouse_marl.envs.video`).
 
 A frame of a ``H x W`` warehouse drawn with ``cell_size = c`` is ``[H * c + 1, W * c + 1, 3]``
 uint8: every cell is a ``c x c`` tile whose first pixel row and column are the black grid line,
@@ -13,19 +13,14 @@ empty ones stay visible.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from functools import lru_cache
-from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 from tensordict import TensorDictBase
 
+from warehouse_marl.envs.arguments import integer_at_least
 from warehouse_marl.envs.rware.layout import Layout
-from warehouse_marl.envs.video import VIDEO_SUFFIXES, _checked_fps, _video_writer, write_video  # noqa: F401
-
-if TYPE_CHECKING:
-    from warehouse_marl.envs.rware.rware_env import RwareEnv
 
 GRID_COLOUR = (0, 0, 0)
 HIGHWAY_COLOUR = (255, 255, 255)
@@ -98,9 +93,7 @@ def render_state(layout: Layout, state: TensorDictBase, cell_size: int = 24) -> 
 
 
 def _checked_cell_size(cell_size: int) -> int:
-    if isinstance(cell_size, bool) or not isinstance(cell_size, (int, np.integer)) or cell_size < MIN_CELL_SIZE:
-        raise ValueError(f"cell_size must be an integer >= {MIN_CELL_SIZE}, got {cell_size!r}")
-    return int(cell_size)
+    return integer_at_least("cell_size", cell_size, MIN_CELL_SIZE)
 
 
 def _state_arrays(layout: Layout, state: TensorDictBase) -> dict[str, np.ndarray]:
@@ -168,71 +161,3 @@ def _close_grid(tiles: np.ndarray) -> np.ndarray:
     image[-1] = GRID_COLOUR
     image[:, -1] = GRID_COLOUR
     return image
-
-
-# ---------------------------------------------------------------------------- episodes
-def record_episode(env: RwareEnv, path: str | Path, policy: Callable[[TensorDictBase], TensorDictBase] | None = None,
-                   max_steps: int | None = None, env_index: int = 0, fps: int = 10, cell_size: int = 24) -> Path:
-    """Reset ``env``, play one episode of environment ``env_index`` and write it as a video.
-
-    All ``B`` environments step together; the others are reset when they finish first. The
-    video holds the reset frame and one frame per step, up to and including the step where
-    environment ``env_index`` is done (or ``max_steps`` steps).
-
-    Args:
-        env: a :class:`~warehouse_marl.envs.rware.rware_env.RwareEnv` (any batch size).
-        path: ``.gif`` or ``.mp4`` destination (see :func:`write_video`).
-        policy: TorchRL-style callable: takes the root tensordict ``[B]`` and returns it with
-            ``("agents", "action")`` set (e.g. a TensorDictModule). None: uniformly random actions.
-        max_steps: stop after this many steps; None runs until ``env_index`` is done, which
-            needs a time or inactivity limit in the env's config.
-        env_index: which environment of the batch to film.
-        fps, cell_size: passed to :func:`write_video` and :func:`render_state`.
-
-    Returns:
-        ``path`` as a :class:`~pathlib.Path`.
-    """
-    path = Path(path)
-    _video_writer(path)  # fail on a bad suffix or a missing dependency before playing
-    _checked_fps(fps)
-    _checked_cell_size(cell_size)
-    if isinstance(env_index, bool) or not isinstance(env_index, int) or not 0 <= env_index < env.num_envs:
-        raise ValueError(f"env_index must be an integer in 0..{env.num_envs - 1}, got {env_index!r}")
-    step_limit = _episode_step_limit(env, max_steps)
-    frames = _play_and_render(env, policy or env.rand_action, step_limit, env_index, cell_size)
-    return write_video(frames, path, fps=fps)
-
-
-def _episode_step_limit(env: RwareEnv, max_steps: int | None) -> int | None:
-    if max_steps is None:
-        if env.config.max_steps is None and env.config.max_inactivity_steps is None:
-            raise ValueError("the env has no time or inactivity limit, so its episodes never end: pass max_steps")
-        return None
-    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 0:
-        raise ValueError(f"max_steps must be a non-negative integer or None, got {max_steps!r}")
-    return max_steps
-
-
-def _play_and_render(env: RwareEnv, policy: Callable[[TensorDictBase], TensorDictBase], step_limit: int | None,
-                     env_index: int, cell_size: int) -> list[np.ndarray]:
-    """Frames of environment ``env_index`` from a fresh reset until it is done or ``step_limit``."""
-    import torch
-    from torchrl.envs.utils import step_mdp
-
-    with torch.no_grad():
-        tensordict = env.reset()
-        frames = [env.render(env_index, cell_size=cell_size)]
-        steps = 0
-        while step_limit is None or steps < step_limit:
-            tensordict = policy(tensordict)
-            if not isinstance(tensordict, TensorDictBase):
-                raise TypeError(f"policy must return the tensordict with ('agents', 'action') set, got "
-                                f"{type(tensordict).__name__}")
-            # step + render before any reset: the final frame must show the finished state.
-            tensordict = env.step(tensordict)
-            steps += 1
-            frames.append(env.render(env_index, cell_size=cell_size))
-            if bool(tensordict.get(("next", "done"))[env_index].any()):
-                break
-            tensordict = env.maybe_reset(step_mdp(tensordict))
-    return frames

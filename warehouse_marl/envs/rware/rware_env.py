@@ -25,37 +25,34 @@ terminal states), so value bootstrapping through the limit is correct by default
 
 from __future__ import annotations
 
-import types
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, Unbounded
-from torchrl.envs import EnvBase
+from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, TensorSpec, Unbounded
 
-from warehouse_marl.envs.arguments import batch_size
+from warehouse_marl.envs.batched import BatchedWarehouseEnv, private_code
 from warehouse_marl.envs.rware import dynamics
 from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
 from warehouse_marl.envs.rware.geometry import Geometry
 from warehouse_marl.envs.rware.observations import ObservationBuilder
+from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
-from warehouse_marl.envs.rware.types import N_ACTIONS, STATE_CHANNELS, ImageLayer, ObservationType, WarehouseState
+from warehouse_marl.envs.rware.types import (
+    N_ACTIONS,
+    STATE_CHANNELS,
+    Action,
+    ImageLayer,
+    ObservationType,
+    WarehouseState,
+)
 
 STAT_KEYS = ("deliveries", "blocked_moves", "idle_agents", "chain_ties")
 
 
-def _private_code(fn: Callable) -> Callable:
-    """A copy of ``fn`` with its own code object.
-
-    torch.compile keeps its cache and recompile budget per code object; without this, every env
-    instance (each a different layout or batch size) would recompile the same closure and soon
-    exhaust the budget, silently falling back to eager.
-    """
-    return types.FunctionType(fn.__code__.replace(), fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
-
-
-class RwareEnv(EnvBase):
+class RwareEnv(BatchedWarehouseEnv):
     """A batch of ``num_envs`` robotic warehouses stepped together as tensors.
 
     Args:
@@ -83,18 +80,18 @@ class RwareEnv(EnvBase):
         >>> td = env.step(td)
     """
 
+    stat_keys = STAT_KEYS
+    action_enum = Action
+
     def __init__(self, task: str | None = "tiny-2ag", *, num_envs: int = 1, device: str | torch.device = "cpu",
                  seed: int | None = None, include_state: bool = True, action_mask: bool = False,
                  compile_dynamics: bool = False, **overrides: Any):
         config = make_config(task, **overrides)
-        super().__init__(device=device, batch_size=batch_size(num_envs))
+        super().__init__(num_envs=num_envs, device=device, include_state=include_state, action_mask=action_mask)
         self.task = task
         self.config: WarehouseConfig = config
         self.layout = config.floor_plan
         self.n_agents = config.n_agents
-        self.num_envs = num_envs
-        self.include_state = include_state
-        self.emit_action_mask = action_mask
         self.geometry = Geometry(self.layout, config.sensor_range, self.device)
         self.rules = dynamics.Rules(
             n_agents=config.n_agents, n_shelves=self.layout.n_shelves,
@@ -106,52 +103,36 @@ class RwareEnv(EnvBase):
             self.geometry, config.n_agents, self.layout.n_shelves, config.msg_bits,
             config.normalised_coordinates, config.image_observation_layers, config.image_observation_directional,
         )
-        self._generator = torch.Generator(device=self.device)
         self.replacement_draws: Callable[[], torch.Tensor] | None = None
-        self._state: WarehouseState | None = None
         self._plan, self._settle_and_observe = self._make_phases()
         if compile_dynamics:
             # Inner loops over n_agents (often 2) vectorise badly; the kernels are gather-bound.
             # Indices are valid by construction, so the per-gather bounds checks are dropped.
             options = {"cpp.simdlen": 1, "assert_indirect_indexing": False} if self.device.type == "cpu" else None
-            self._plan = torch.compile(_private_code(self._plan), dynamic=False, options=options)
-            self._settle_and_observe = torch.compile(_private_code(self._settle_and_observe), dynamic=False,
+            self._plan = torch.compile(private_code(self._plan), dynamic=False, options=options)
+            self._settle_and_observe = torch.compile(private_code(self._settle_and_observe), dynamic=False,
                                                      options=options)
-        self._make_specs()
-        if seed is None:
-            seed = int(torch.empty((), dtype=torch.int64).random_())
-        self.set_seed(seed)
+        self._finish_setup(seed)
+
+    @property
+    def episode_limit(self) -> int | None:
+        """The step at which every episode is cut (``max_steps``, else ``max_inactivity_steps`` as the
+        longest an episode without deliveries lasts); None when neither limit is set."""
+        return self.config.max_steps or self.config.max_inactivity_steps
 
     # ------------------------------------------------------------------ specs
-    def _make_specs(self) -> None:
-        B, n, device = self.num_envs, self.n_agents, self.device
-        agents: dict[str, Any] = {"observation": self._observation_spec()}
-        if self.emit_action_mask:
-            agents["action_mask"] = Categorical(n=2, shape=(B, n, N_ACTIONS), dtype=torch.bool, device=device)
-        observation = {"agents": Composite(agents, shape=(B, n), device=device)}
-        if self.include_state:
-            observation["state"] = Bounded(0, 4, shape=(B, len(STATE_CHANNELS), self.layout.height,
-                                                          self.layout.width), dtype=torch.uint8, device=device)
-        observation["stats"] = Composite(
-            {key: Unbounded(shape=(B, 1), dtype=torch.int64, device=device) for key in STAT_KEYS},
-            shape=(B,), device=device)
-        self.full_observation_spec = Composite(observation, shape=(B,), device=device)
-        msg_bits = self.config.msg_bits
-        if msg_bits:
-            action = MultiCategorical(nvec=[N_ACTIONS] + [2] * msg_bits, shape=(B, n, 1 + msg_bits),
-                                      dtype=torch.int64, device=device)
-        else:
-            action = Categorical(n=N_ACTIONS, shape=(B, n), dtype=torch.int64, device=device)
-        self.full_action_spec = Composite(
-            {"agents": Composite({"action": action}, shape=(B, n), device=device)}, shape=(B,), device=device)
-        self.full_reward_spec = Composite(
-            {"agents": Composite({"reward": Unbounded(shape=(B, n, 1), device=device)}, shape=(B, n),
-                                 device=device)}, shape=(B,), device=device)
-        self.full_done_spec = Composite(
-            {key: Categorical(n=2, shape=(B, 1), dtype=torch.bool, device=device)
-             for key in ("done", "terminated", "truncated")}, shape=(B,), device=device)
+    def _state_spec(self) -> TensorSpec:
+        return Bounded(0, 4, shape=(self.num_envs, len(STATE_CHANNELS), self.layout.height, self.layout.width),
+                       dtype=torch.uint8, device=self.device)
 
-    def _observation_spec(self):
+    def _agent_action_spec(self) -> TensorSpec:
+        msg_bits = self.config.msg_bits
+        if not msg_bits:
+            return super()._agent_action_spec()
+        return MultiCategorical(nvec=[N_ACTIONS] + [2] * msg_bits, shape=(self.num_envs, self.n_agents, 1 + msg_bits),
+                                dtype=torch.int64, device=self.device)
+
+    def _agent_observation_spec(self) -> TensorSpec:
         B, n, device = self.num_envs, self.n_agents, self.device
         config, observer = self.config, self.observer
         obs_type = config.observation_type
@@ -209,61 +190,15 @@ class RwareEnv(EnvBase):
         state = dynamics.apply_moves(self.geometry, self.rules, state, plan)
         return self._settle_and_observe(state, plan, draw)
 
-    def _make_observe(self) -> Callable[[WarehouseState], dict]:
+    def _make_observation(self) -> Callable[[WarehouseState], Any]:
         observer, obs_type = self.observer, self.config.observation_type
-        include_state, action_mask = self.include_state, self.emit_action_mask
-
-        def observe(state: WarehouseState) -> dict:
-            if obs_type == ObservationType.FLATTENED:
-                observation = observer.flattened(state)
-            elif obs_type == ObservationType.IMAGE:
-                observation = observer.image(state)
-            elif obs_type == ObservationType.IMAGE_DICT:
-                observation = {"image": observer.image(state), "features": observer.image_features(state)}
-            else:
-                observation = observer.dictionary(state)
-            out = {"observation": observation}
-            if action_mask:
-                out["action_mask"] = observer.action_mask(state)
-            if include_state:
-                out["state"] = observer.global_state(state)
-            return out
-
-        return observe
-
-    def _output(self, observed: dict, info=None) -> TensorDict:
-        B, n, device = self.num_envs, self.n_agents, self.device
-        agents = {"observation": observed["observation"]}
-        if "action_mask" in observed:
-            agents["action_mask"] = observed["action_mask"]
-        if info is not None:
-            agents["reward"] = info.reward.unsqueeze(-1)
-            truncated = info.truncated.unsqueeze(-1)
-            stats = {key: getattr(info, key).unsqueeze(-1) for key in STAT_KEYS}
-        else:
-            truncated = torch.zeros(B, 1, dtype=torch.bool, device=device)
-            stats = {key: torch.zeros(B, 1, dtype=torch.int64, device=device) for key in STAT_KEYS}
-        out = {
-            "agents": TensorDict(agents, batch_size=(B, n), device=device),
-            "done": truncated,
-            "terminated": torch.zeros_like(truncated),
-            "truncated": truncated.clone(),
-            "stats": TensorDict(stats, batch_size=(B,), device=device),
-        }
-        if "state" in observed:
-            out["state"] = observed["state"]
-        return TensorDict(out, batch_size=(B,), device=device)
-
-    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        reset = tensordict.get("_reset", None) if tensordict is not None else None
-        if self._state is None or reset is None or bool(reset.all()):
-            self._state = self._initial_state(self.num_envs)
-        else:
-            env_ids = reset.view(-1).nonzero().squeeze(-1)
-            if env_ids.numel():
-                fresh = self._initial_state(env_ids.numel())
-                self._state = WarehouseState(*(old.index_copy(0, env_ids, new) for old, new in zip(self._state, fresh)))
-        return self._output(self._make_observe()(self._state))
+        if obs_type == ObservationType.FLATTENED:
+            return observer.flattened
+        if obs_type == ObservationType.IMAGE:
+            return observer.image
+        if obs_type == ObservationType.IMAGE_DICT:
+            return lambda state: {"image": observer.image(state), "features": observer.image_features(state)}
+        return observer.dictionary
 
     def _initial_state(self, batch: int) -> WarehouseState:
         # Draw in chunks so that huge layouts at large batch sizes stay within memory.
@@ -275,41 +210,11 @@ class RwareEnv(EnvBase):
             return parts[0]
         return WarehouseState(*(torch.cat(fields) for fields in zip(*parts)))
 
-    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        actions = self._checked_actions(tensordict.get(("agents", "action"), None))
+    def _step_draws(self) -> torch.Tensor:
         if self.replacement_draws is not None:
-            draw = self.replacement_draws().to(self.device)
-        else:
-            draw = torch.rand(self.num_envs, self.geometry.goal_cells.numel(), generator=self._generator,
-                              device=self.device)
-        self._state, info, observed = self._transition(self._state, actions, draw)
-        return self._output(observed, info)
-
-    def _checked_actions(self, actions: Any) -> torch.Tensor:
-        B, n, msg_bits = self.num_envs, self.n_agents, self.config.msg_bits
-        expected = (B, n, 1 + msg_bits) if msg_bits else (B, n)
-        if not isinstance(actions, torch.Tensor):
-            raise ValueError(f"('agents', 'action') must be a tensor of shape {list(expected)}, got {type(actions).__name__}")
-        if tuple(actions.shape) != expected:
-            hint = " (one-hot actions are not accepted: pass action indices)" if actions.shape[-1:] == (N_ACTIONS,) else ""
-            raise ValueError(f"('agents', 'action') must have shape {list(expected)} = [num_envs, n_agents"
-                             f"{', 1 + msg_bits' if msg_bits else ''}], got {list(actions.shape)}{hint}")
-        if actions.dtype == torch.bool or actions.is_floating_point() or actions.is_complex():
-            raise ValueError(f"('agents', 'action') must hold integers (int64), got dtype {actions.dtype}")
-        actions = actions.to(device=self.device, dtype=torch.int64)
-        high = torch.tensor([N_ACTIONS] + [2] * msg_bits, device=self.device) if msg_bits else N_ACTIONS
-        bad = (actions < 0) | (actions >= high)
-        if bool(bad.any()):
-            first = actions[bad][:5].tolist()
-            raise ValueError(f"('agents', 'action') out of range: got values {first}; valid actions are "
-                             f"0..{N_ACTIONS - 1} (NOOP, FORWARD, LEFT, RIGHT, TOGGLE_LOAD)"
-                             f"{' and message bits 0/1' if msg_bits else ''}")
-        return actions
-
-    def _set_seed(self, seed: int | None) -> None:
-        if seed is None:
-            seed = int(torch.empty((), dtype=torch.int64).random_())
-        self._generator.manual_seed(int(seed) % (2**63))
+            return self.replacement_draws().to(self.device)
+        return torch.rand(self.num_envs, self.geometry.goal_cells.numel(), generator=self._generator,
+                          device=self.device)
 
     # ------------------------------------------------------------------ state access
     def get_state(self) -> TensorDict:
@@ -320,9 +225,7 @@ class RwareEnv(EnvBase):
         ``shelf_pos`` [B, S, 2] (x, y); ``request_queue`` [B, R]; ``step_count`` [B];
         ``inactive_steps`` [B]; ``agent_has_delivered`` [B, n]; ``agent_message`` [B, n, msg_bits].
         """
-        if self._state is None:
-            raise RuntimeError("get_state() needs a state: call reset() first")
-        return state_to_tensordict(self.geometry, self.rules, self._state)
+        return super().get_state()
 
     def set_state(self, state: TensorDictBase) -> TensorDict:
         """Replace the state of all ``B`` environments and return their observations.
@@ -332,22 +235,19 @@ class RwareEnv(EnvBase):
         Raises ValueError for inconsistent states (agents sharing a cell, a carried shelf away from
         its carrier, a repeated request, coordinates outside the map, ...).
         """
-        self._state = state_from_tensordict(self.geometry, self.rules, state, self.device)
-        return self._output(self._make_observe()(self._state))
+        return super().set_state(state)
+
+    def _state_to_tensordict(self, state: WarehouseState) -> TensorDict:
+        return state_to_tensordict(self.geometry, self.rules, state)
+
+    def _state_from_tensordict(self, state: TensorDictBase) -> WarehouseState:
+        return state_from_tensordict(self.geometry, self.rules, state, self.device)
 
     # ------------------------------------------------------------------ rendering
-    def render(self, env_index: int = 0, cell_size: int = 24):
+    def render(self, env_index: int = 0, cell_size: int = 24) -> np.ndarray:
         """An RGB image ``[H * cell_size + 1, W * cell_size + 1, 3]`` uint8 of environment ``env_index``
         (pure numpy: no pyglet, no display)."""
-        from warehouse_marl.envs.rware.render import render_state
-
-        if self._state is None:
-            raise RuntimeError("render() needs a state: call reset() first")
-        if not -self.num_envs <= env_index < self.num_envs:
-            raise ValueError(f"env_index must be in 0..{self.num_envs - 1}, got {env_index}")
-        env_index %= self.num_envs
-        # Convert only the rendered environment's state, not the whole batch.
-        one = WarehouseState(*(field[env_index:env_index + 1] for field in self._state))
+        one = self._one_env_state(env_index)
         return render_state(self.layout, state_to_tensordict(self.geometry, self.rules, one)[0], cell_size=cell_size)
 
     def __repr__(self) -> str:

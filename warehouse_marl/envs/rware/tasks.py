@@ -19,6 +19,8 @@ from typing import Any
 
 from warehouse_marl.envs.rware.types import ObservationType, RewardType
 
+DEFAULT_MAX_STEPS = 500  # every registered rware task's episode length (rware/__init__.py)
+
 SIZES = {"tiny": (1, 3), "small": (2, 3), "medium": (2, 5), "large": (3, 5)}  # (rows, columns)
 DIFFICULTIES = {"-easy": 2.0, "": 1.0, "-hard": 0.5}  # request queue size = int(factor * n)
 REWARD_NAMES = {"indiv": RewardType.INDIVIDUAL, "global": RewardType.GLOBAL, "twostage": RewardType.TWO_STAGE}
@@ -60,7 +62,7 @@ def task_parameters(task: str) -> dict[str, Any]:
         "msg_bits": 0,
         "sensor_range": int(g["sensor"]) if g["sensor"] else 1,
         "max_inactivity_steps": None,
-        "max_steps": 500,
+        "max_steps": DEFAULT_MAX_STEPS,
         "observation_type": {
             None: ObservationType.FLATTENED,
             "-img": ObservationType.IMAGE,

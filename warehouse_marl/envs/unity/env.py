@@ -48,13 +48,14 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from warehouse_marl.envs.arguments import positive_int
+from warehouse_marl.envs.arguments import non_negative_int, one_of, positive_int
 
 logger = logging.getLogger(__name__)
 
 GROUP = "agents"
 REWARD_SIGNALS = ("reward", "group_reward", "both")
 PAPER_BEHAVIOR = "QMIXWarehouse"
+PAPER_MAX_STEPS = 200  # decisions per episode in the paper's scene
 
 
 def import_mlagents():
@@ -109,7 +110,7 @@ class UnityWarehouseEnv(EnvBase):
 
     def __init__(self, file_name: str | None = None, *, behavior_name: str = PAPER_BEHAVIOR, num_envs: int = 1,
                  worker_id: int = 0, base_port: int | None = None, seed: int = 0, no_graphics: bool = True,
-                 time_scale: float = 20.0, timeout_wait: int = 60, max_steps: int = 200,
+                 time_scale: float = 20.0, timeout_wait: int = 60, max_steps: int = PAPER_MAX_STEPS,
                  reward_signal: str = "both", additional_args: Sequence[str] = (), log_folder: str | None = None,
                  environment_parameters: Mapping[str, float] | None = None, return_state: bool = False,
                  action_mask: bool = False, stats: Sequence[str] = (), device: str | torch.device = "cpu"):
@@ -345,15 +346,13 @@ def _check_arguments(*, file_name, num_envs, worker_id, base_port, time_scale, t
     positive_int("num_envs", num_envs)
     positive_int("max_steps", max_steps)
     positive_int("timeout_wait", timeout_wait)
-    if isinstance(worker_id, bool) or not isinstance(worker_id, int) or worker_id < 0:
-        raise ValueError(f"worker_id must be a non-negative integer, got {worker_id!r}")
+    non_negative_int("worker_id", worker_id)
     if base_port is not None and not 1024 <= base_port <= 65535 - worker_id - num_envs:
         raise ValueError(f"base_port must leave ports base_port + worker_id .. + num_envs - 1 within "
                          f"1024..65535, got {base_port!r}")
     if not time_scale > 0:
         raise ValueError(f"time_scale must be > 0, got {time_scale!r}")
-    if reward_signal not in REWARD_SIGNALS:
-        raise ValueError(f"reward_signal={reward_signal!r} is not valid; valid choices: {list(REWARD_SIGNALS)}")
+    one_of("reward_signal", reward_signal, REWARD_SIGNALS)
     if file_name is None and (num_envs != 1 or worker_id != 0):
         raise ValueError(f"file_name=None connects to the Unity Editor, which serves one copy on worker id 0; "
                          f"got num_envs={num_envs}, worker_id={worker_id} (build the scene to run several)")

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 import torch
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.arguments import integer_at_least, non_negative_int, one_of
 from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family
-
-REWARD_SIGNALS = ("reward", "group_reward", "both")  # the same as env.REWARD_SIGNALS, without importing mlagents
+from warehouse_marl.envs.unity.env import PAPER_MAX_STEPS, REWARD_SIGNALS  # env.py imports mlagents only when used
 
 
 @dataclass
@@ -54,7 +54,7 @@ class UnitySettings(EnvSettings):
     no_graphics: bool = True
     time_scale: float = 20.0
     timeout_wait: int = 60
-    max_steps: int = 200
+    max_steps: int = PAPER_MAX_STEPS
     reward_signal: str = "both"
     additional_args: list[str] = field(default_factory=list)
     log_folder: str | None = None
@@ -63,15 +63,10 @@ class UnitySettings(EnvSettings):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        if self.reward_signal not in REWARD_SIGNALS:
-            raise ValueError(f"env.reward_signal={self.reward_signal!r} is not valid; valid choices: "
-                             f"{list(REWARD_SIGNALS)}")
-        if self.max_steps < 1:
-            raise ValueError(f"env.max_steps must be >= 1, got {self.max_steps}")
-        if self.worker_id < 0:
-            raise ValueError(f"env.worker_id must be >= 0, got {self.worker_id}")
-        if self.max_copies < 1:
-            raise ValueError(f"env.max_copies must be >= 1, got {self.max_copies}")
+        one_of("env.reward_signal", self.reward_signal, REWARD_SIGNALS)
+        integer_at_least("env.max_steps", self.max_steps, 1)
+        non_negative_int("env.worker_id", self.worker_id)
+        integer_at_least("env.max_copies", self.max_copies, 1)
 
 
 @register_family
@@ -126,14 +121,11 @@ class UnityFamily(EnvFamily):
             self._next_worker += num_envs
         return env
 
-    def episode_length(self) -> int:
+    def episode_limit(self) -> int:
         return self.settings.max_steps
 
-    def team_reward(self, reward: torch.Tensor) -> torch.Tensor:
-        if self.settings.reward_signal == "group_reward":
-            # every agent of the group is paid the same group reward: count it once
-            return reward.mean(-2)
-        return reward.sum(-2)
+    def shared_reward(self) -> bool:
+        return self.settings.reward_signal == "group_reward"  # every agent is paid its group's reward
 
     def describe(self) -> str:
         where = self.settings.file_name or "the Unity Editor"

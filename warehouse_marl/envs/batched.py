@@ -1,0 +1,282 @@
+"""The TorchRL side of a batched warehouse, written once for RWARE and the continuous warehouse.
+
+A warehouse family keeps its rules pure (Jumanji style): a typed state (a NamedTuple of ``[B, ...]``
+tensors), ``initial_state`` and a ``transition(state, actions, draws) -> (state, info, observed)``
+that take and return tensors only, so that they can be ``torch.compile``-d and tested without
+TorchRL. :class:`BatchedWarehouseEnv` is the wrapper around them: specs, the output TensorDict,
+partial resets, the action check, seeding and the guards of ``get_state`` / ``set_state`` /
+``render``. The keys every such env shares (``B = num_envs``, ``n`` agents):
+
+==============================  ======================  ==========================================
+key                             shape / dtype           meaning
+==============================  ======================  ==========================================
+("agents", "observation")       [B, n, ...]             the family's observation spec
+("agents", "action")            [B, n] int64            the family's discrete actions
+("agents", "action_mask")       [B, n, A] bool          only with ``action_mask=True``
+("agents", "reward")            [B, n, 1] float32
+"done"/"terminated"/"truncated" [B, 1] bool             every limit is a *truncation*
+"state"                         [B, ...]                the family's global state (``include_state``)
+("stats", name)                 [B, 1] int64            per-step counts named by ``stat_keys``
+==============================  ======================  ==========================================
+"""
+
+from __future__ import annotations
+
+import types
+from collections.abc import Callable
+from enum import IntEnum
+from typing import Any, ClassVar, NamedTuple
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Categorical, Composite, MultiCategorical, TensorSpec, Unbounded
+from torchrl.envs import EnvBase
+
+from warehouse_marl.envs.arguments import batch_size, index_in
+from warehouse_marl.envs.keys import DEFAULT_GROUP, STATE, STATS
+
+DONE_KEYS = ("done", "terminated", "truncated")
+
+
+def private_code(fn: Callable) -> Callable:
+    """A copy of ``fn`` with its own code object.
+
+    torch.compile keeps its cache and recompile budget per code object; without this, every env
+    instance (each a different layout or batch size) would recompile the same closure and soon
+    exhaust the budget, silently falling back to eager.
+    """
+    return types.FunctionType(fn.__code__.replace(), fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+
+
+def draw_seed() -> int:
+    """A seed from torch's global RNG (what an env uses when it is given none)."""
+    return int(torch.empty((), dtype=torch.int64).random_())
+
+
+class BatchedWarehouseEnv(EnvBase):
+    """A batch of ``num_envs`` warehouses stepped together as tensors; the family supplies its rules.
+
+    A subclass sets ``self.observer`` (with ``action_mask(state)`` ``[B, n, A]`` and
+    ``global_state(state)``), ``self.n_agents`` and ``self.config``, calls :meth:`_finish_setup` at the
+    end of its ``__init__`` and implements:
+
+    - :meth:`_agent_observation_spec`, :meth:`_state_spec` (and :meth:`_agent_action_spec` when its
+      actions are not one categorical in ``[0, len(action_enum))``);
+    - :meth:`_make_observation` (the pure ``state -> observation``), :meth:`_initial_state`,
+      :meth:`_transition` (the pure step) and :meth:`_step_draws` (its uniform draws for one step);
+    - :meth:`_state_to_tensordict` / :meth:`_state_from_tensordict` (the public state).
+
+    Class attributes:
+        stat_keys: the per-step counts of ``info`` written under ``("stats", name)``.
+        action_enum: the actions, named in the error for an out-of-range action.
+    """
+
+    stat_keys: ClassVar[tuple[str, ...]] = ()
+    action_enum: ClassVar[type[IntEnum]]
+    group: ClassVar[str] = DEFAULT_GROUP
+
+    def __init__(self, *, num_envs: int, device: str | torch.device, include_state: bool, action_mask: bool):
+        super().__init__(device=device, batch_size=batch_size(num_envs))
+        self.num_envs = num_envs
+        self.include_state = include_state
+        self.emit_action_mask = action_mask
+        self._generator = torch.Generator(device=self.device)
+        self._state: NamedTuple | None = None
+
+    def _finish_setup(self, seed: int | None) -> None:
+        """Build the specs and seed the generator (``None``: a seed drawn from torch's global RNG)."""
+        self._make_specs()
+        self._action_spec_leaf = self.full_action_spec[self.group, "action"]
+        self.set_seed(draw_seed() if seed is None else seed)
+
+    @property
+    def generator(self) -> torch.Generator:
+        """The env's own random-number generator (its state is what an exact resume restores)."""
+        return self._generator
+
+    # ------------------------------------------------------------------ what a family supplies
+    def _agent_observation_spec(self) -> TensorSpec:
+        """``("agents", "observation")``'s spec, shape ``[B, n, ...]``."""
+        raise NotImplementedError
+
+    def _state_spec(self) -> TensorSpec:
+        """The global ``"state"``'s spec, shape ``[B, ...]``."""
+        raise NotImplementedError
+
+    def _agent_action_spec(self) -> TensorSpec:
+        """``("agents", "action")``'s spec: one categorical action per agent, ``[B, n]`` int64."""
+        return Categorical(n=len(self.action_enum), shape=(self.num_envs, self.n_agents), dtype=torch.int64,
+                           device=self.device)
+
+    def _make_observation(self) -> Callable[[NamedTuple], Any]:
+        """The pure ``state -> ("agents", "observation")`` (a tensor or a dict of them)."""
+        raise NotImplementedError
+
+    def _initial_state(self, batch: int) -> NamedTuple:
+        """``batch`` fresh warehouses drawn with :attr:`generator`."""
+        raise NotImplementedError
+
+    def _step_draws(self) -> torch.Tensor:
+        """The uniform draws ``[B, k]`` one step of the rules consumes."""
+        raise NotImplementedError
+
+    def _transition(self, state: NamedTuple, actions: torch.Tensor, draws: torch.Tensor):
+        """One step of the pure rules: ``(new state, info, observed)``; ``info`` holds ``reward`` ``[B, n]``,
+        ``truncated`` ``[B]`` and each of :attr:`stat_keys` ``[B]``; ``observed`` is :meth:`_make_observe`'s."""
+        raise NotImplementedError
+
+    def _state_to_tensordict(self, state: NamedTuple) -> TensorDict:
+        raise NotImplementedError
+
+    def _state_from_tensordict(self, state: TensorDictBase) -> NamedTuple:
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ specs
+    def _make_specs(self) -> None:
+        B, n, device = self.num_envs, self.n_agents, self.device
+        agents: dict[str, TensorSpec] = {"observation": self._agent_observation_spec()}
+        if self.emit_action_mask:
+            n_actions = len(self.action_enum)
+            agents["action_mask"] = Categorical(n=2, shape=(B, n, n_actions), dtype=torch.bool, device=device)
+        observation: dict[str, TensorSpec] = {self.group: Composite(agents, shape=(B, n), device=device)}
+        if self.include_state:
+            observation[STATE] = self._state_spec()
+        observation[STATS] = Composite(
+            {key: Unbounded(shape=(B, 1), dtype=torch.int64, device=device) for key in self.stat_keys},
+            shape=(B,), device=device)
+        self.full_observation_spec = Composite(observation, shape=(B,), device=device)
+        self.full_action_spec = Composite(
+            {self.group: Composite({"action": self._agent_action_spec()}, shape=(B, n), device=device)},
+            shape=(B,), device=device)
+        self.full_reward_spec = Composite(
+            {self.group: Composite({"reward": Unbounded(shape=(B, n, 1), device=device)}, shape=(B, n),
+                                   device=device)}, shape=(B,), device=device)
+        self.full_done_spec = Composite(
+            {key: Categorical(n=2, shape=(B, 1), dtype=torch.bool, device=device) for key in DONE_KEYS},
+            shape=(B,), device=device)
+
+    # ------------------------------------------------------------------ output
+    def _make_observe(self) -> Callable[[NamedTuple], dict]:
+        """The pure ``state -> {"observation", "action_mask"?, "state"?}`` (a closure, so it compiles)."""
+        observation, observer = self._make_observation(), self.observer
+        include_state, action_mask = self.include_state, self.emit_action_mask
+
+        def observe(state: NamedTuple) -> dict:
+            out = {"observation": observation(state)}
+            if action_mask:
+                out["action_mask"] = observer.action_mask(state)
+            if include_state:
+                out["state"] = observer.global_state(state)
+            return out
+
+        return observe
+
+    def _output(self, observed: dict, info: NamedTuple | None = None) -> TensorDict:
+        """The TensorDict of one reset (``info=None``: no reward, nothing done, zero stats) or step,
+        built in one go (TorchRL's per-call overhead is per TensorDict)."""
+        B, n, device = self.num_envs, self.n_agents, self.device
+        agents = {"observation": observed["observation"]}
+        if "action_mask" in observed:
+            agents["action_mask"] = observed["action_mask"]
+        if info is not None:
+            agents["reward"] = info.reward.unsqueeze(-1)
+            truncated = info.truncated.unsqueeze(-1)
+            stats = {key: getattr(info, key).unsqueeze(-1) for key in self.stat_keys}
+        else:
+            truncated = torch.zeros(B, 1, dtype=torch.bool, device=device)
+            stats = {key: torch.zeros(B, 1, dtype=torch.int64, device=device) for key in self.stat_keys}
+        out = {
+            self.group: TensorDict(agents, batch_size=(B, n), device=device),
+            "done": truncated,
+            "terminated": torch.zeros_like(truncated),
+            "truncated": truncated.clone(),
+            STATS: TensorDict(stats, batch_size=(B,), device=device),
+        }
+        if "state" in observed:
+            out[STATE] = observed["state"]
+        return TensorDict(out, batch_size=(B,), device=device)
+
+    # ------------------------------------------------------------------ EnvBase
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        """Fresh warehouses for the envs flagged by ``tensordict["_reset"]`` ``[B, 1]`` (all without it)."""
+        reset = tensordict.get("_reset", None) if tensordict is not None else None
+        if self._state is None or reset is None or bool(reset.all()):
+            self._state = self._initial_state(self.num_envs)
+        else:
+            env_ids = reset.view(-1).nonzero().squeeze(-1)
+            if env_ids.numel():
+                fresh = self._initial_state(env_ids.numel())
+                self._state = type(self._state)(*(old.index_copy(0, env_ids, new)
+                                                  for old, new in zip(self._state, fresh)))
+        return self._output(self._make_observe()(self._state))
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        actions = self._checked_actions(tensordict.get((self.group, "action"), None))
+        self._state, info, observed = self._transition(self._state, actions, self._step_draws())
+        return self._output(observed, info)
+
+    def _checked_actions(self, actions: Any) -> torch.Tensor:
+        """``actions`` as int64 on the env's device if the action spec holds them, else ValueError naming
+        the expected shape, dtype or valid range.
+
+        The valid range is the action spec's (``Categorical.n``, ``MultiCategorical.nvec``), so it is
+        defined once. The shape is compared exactly first: the spec's ``is_in`` broadcasts (it lets
+        extra leading dimensions through) and raises on a one-hot layout. Integer dtypes other than
+        int64 are accepted and converted. For one categorical action per agent the range is checked
+        with one ``torch.aminmax`` instead of ``Categorical.is_in``: at ``[4096, 2]`` actions on one CPU
+        thread ``is_in`` took ~0.55 ms, a masked compare-and-any ~0.28 ms and ``aminmax`` ~0.10 ms,
+        and this check runs every step (~20 ms for tiny-2ag at that batch). With message bits
+        (``MultiCategorical``) the spec's ``is_in`` checks each component against its own bound.
+        """
+        spec = self._action_spec_leaf
+        key = f"({self.group!r}, 'action')"
+        expected = tuple(spec.shape)
+        if not isinstance(actions, torch.Tensor):
+            raise ValueError(f"{key} must be a tensor of shape {list(expected)}, got {type(actions).__name__}")
+        if tuple(actions.shape) != expected:
+            names = "[num_envs, n_agents" + (", 1 + msg_bits]" if len(expected) == 3 else "]")
+            hint = " (one-hot actions are not accepted: pass action indices)" \
+                if actions.shape[-1:] == (len(self.action_enum),) else ""
+            raise ValueError(f"{key} must have shape {list(expected)} = {names}, got {list(actions.shape)}{hint}")
+        if actions.dtype == torch.bool or actions.is_floating_point() or actions.is_complex():
+            raise ValueError(f"{key} must hold integers (int64), got dtype {actions.dtype}")
+        actions = actions.to(device=self.device, dtype=torch.int64)
+        if not isinstance(spec, MultiCategorical):  # (a MultiCategorical is a Categorical too)
+            low, high = torch.aminmax(actions)
+            valid = bool((low >= 0) & (high < spec.space.n))
+        else:
+            valid = bool(spec.is_in(actions))
+        if not valid:
+            high = spec.nvec if isinstance(spec, MultiCategorical) else spec.space.n
+            bad = (actions < 0) | (actions >= high)
+            names = ", ".join(f"{action.value}={action.name}" for action in self.action_enum)
+            bits = " and message bits 0/1" if isinstance(spec, MultiCategorical) else ""
+            raise ValueError(f"{key} out of range: got values {actions[bad][:5].tolist()}; valid actions are "
+                             f"0..{len(self.action_enum) - 1} ({names}){bits}")
+        return actions
+
+    def _set_seed(self, seed: int | None) -> None:
+        self._generator.manual_seed(int(draw_seed() if seed is None else seed) % (2**63))
+
+    # ------------------------------------------------------------------ state access
+    def get_state(self) -> TensorDict:
+        """The full simulator state as a TensorDict of batch ``[B]`` (copies; the fields are the family's)."""
+        return self._state_to_tensordict(self._current_state("get_state()"))
+
+    def set_state(self, state: TensorDictBase) -> TensorDict:
+        """Replace the state of all ``B`` environments and return their observations (as ``reset`` does).
+        Raises ValueError naming the problem for an inconsistent state."""
+        self._state = self._state_from_tensordict(state)
+        return self._output(self._make_observe()(self._state))
+
+    def _current_state(self, caller: str) -> NamedTuple:
+        if self._state is None:
+            raise RuntimeError(f"{caller} needs a state: call reset() first")
+        return self._state
+
+    def _one_env_state(self, env_index: int) -> NamedTuple:
+        """The state of environment ``env_index`` alone (batch 1; negative indices count from the end):
+        what a renderer draws, without converting the whole batch."""
+        state = self._current_state("render()")
+        env_index = index_in("env_index", env_index, self.num_envs, negative=True)
+        return type(state)(*(field[env_index:env_index + 1] for field in state))
