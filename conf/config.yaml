@@ -1,6 +1,13 @@
 # warehouse-marl-train: the default run learns tiny-2ag with IPPO on a 2-core CPU.
+#
+# Which file wins: each entry of the defaults list below overrides the ones above it, so
+#   schema defaults < this file < env, algo, model, logger < tuning < experiment < study < command line.
+# An experiment (conf/experiment/NAME.yaml) chooses its algorithm and model (`override /algo: ...`)
+# and sets its own keys; it may extend one other experiment. A study (conf/study/NAME.yaml) sweeps
+# experiments x envs x seeds as one Hydra multirun.
 defaults:
   - train_schema
+  - _self_
   - env: tiny_2ag
   - algo: ippo
   - model: mlp
@@ -9,9 +16,6 @@ defaults:
   # (conf/tuning/<env>_<algo>.yaml, e.g. the MPE validation's budgets); experiments override them.
   - optional tuning: ${env}_${algo}
   - experiment: default
-  # A grid entry of a study (conf/variant/: algorithm + model + experiment preset), set by a study's sweep.
-  - variant: null
-  - _self_
   # warehouse-marl-study NAME: a study's grid, budget and directories (conf/study/).
   - study: null
 
@@ -24,6 +28,7 @@ run_dir: ${hydra:runtime.output_dir}
 # torch threads per run: the cores this process may use, shared among the jobs the Hydra launcher
 # runs at once (joblib n_jobs, submitit cpus_per_task, ray num_cpus); null: torch's default.
 threads: ${threads_per_job:}
+# the experiment's name (conf/experiment/), as Hydra chose it: what reports label the run by
 experiment: ${choice:experiment,default}
 
 hydra:

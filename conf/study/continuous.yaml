@@ -5,24 +5,26 @@
 # within the paper's 1M steps).
 #
 #   warehouse-marl-study continuous                          # the tuned budgets, 3 seeds
-#   warehouse-marl-study continuous study.frames=200000 study.seeds=2 hydra/launcher=joblib
+#   warehouse-marl-study continuous study.frames=200000 train.total_frames=200000 study.seeds=2 hydra/launcher=joblib
 study:
   name: continuous
-  frames: null  # null: each algorithm's tuned train.total_frames
+  # null: each run keeps its tuned train.total_frames (conf/tuning/); for one budget B for every run
+  # set both: study.frames=B train.total_frames=B (the run refuses a study.frames it does not train)
+  frames: null
   seeds: 3
   protocol: null  # 200-step episodes (conf/env/continuous_warehouse.yaml)
-  variant: ${choice:variant}
 resume: auto
 train:
   keep_checkpoints: 0
   progress_bar: false
   gif: false
 hydra:
+  mode: MULTIRUN
   sweep:
     dir: studies/${study.name}/${budget_name:${study.frames}}
-    subdir: ${study.variant}/${env.name}/seed_${seed}
+    subdir: ${hydra:runtime.choices.experiment}/${env.name}/seed_${seed}
   sweeper:
     params:
-      variant: random,ippo,qmix_gru
+      experiment: random,ippo,qmix_gru
       env: continuous_warehouse
       seed: range(0,${study.seeds})

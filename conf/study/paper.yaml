@@ -6,19 +6,21 @@
 #   warehouse-marl-study paper study.frames=200000 study.seeds=2 hydra/launcher=joblib
 #   warehouse-marl-study paper study.protocol=standard                  # 500-step episodes
 #
-# Every run gets the same frame budget (study.frames replaces the presets' train.total_frames);
+# Every run gets the same frame budget (train.total_frames: ${study.frames}, over the experiments' own);
 # protocol "paper" is EPyMARL's gymma time limit of 100 steps per episode, "standard" RWARE's 500.
+# Runs go to studies/paper/<protocol>_protocol_<frames>_frames/<experiment>/<env>/seed_<n>: a rerun of
+# the same command finds its runs (resume=auto skips a finished one and resumes an interrupted one).
 study:
   name: paper
   frames: 2_000_000
   seeds: 3
   protocol: paper
-  variant: ${choice:variant}
 env:
   overrides:
     max_steps: ${protocol_episode_steps:${study.protocol}}
 resume: auto
 train:
+  total_frames: ${study.frames}
   log_interval: ${fraction:${study.frames},20}
   eval_interval: ${fraction:${study.frames},10}
   checkpoint_interval: ${fraction:${study.frames},5}
@@ -26,14 +28,15 @@ train:
   progress_bar: false
   gif: false
 hydra:
+  mode: MULTIRUN
   sweep:
     dir: studies/${study.name}/${study.protocol}_protocol_${budget_name:${study.frames}}
     # Named by what the run is, not by its job number: a rerun with more seeds finds the old runs.
-    subdir: ${study.variant}/${env.name}/seed_${seed}
+    subdir: ${hydra:runtime.choices.experiment}/${env.name}/seed_${seed}
   sweeper:
     params:
-      # Cheapest first: a study stopped early has every variant but the costly QMIX+GRU runs (with
+      # Cheapest first: a study stopped early has every experiment but the costly QMIX+GRU runs (with
       # the paper's replay batches of 16k / 32k steps per update), which a rerun then resumes.
-      variant: random,ippo,mappo,iql,vdn,masac,qmix_gru_fast_4x32,qmix_gru_paper_default,qmix_gru_paper_optimized
+      experiment: random,ippo,mappo,iql,vdn,masac,qmix_gru_fast_4x32,qmix_gru_paper_default,qmix_gru_paper_optimized
       env: tiny_2ag,small_4ag,medium_6ag
       seed: range(0,${study.seeds})

@@ -1,5 +1,5 @@
 # @package _global_
-# Value decomposition on simple_spread (25-step episodes, gamma 0.95): 8 envs, one update of 256 transitions
+# QMIX (and IQL, VDN: their tuning files extend this one) on simple_spread (25-step episodes, gamma 0.95): 8 envs, one update of 256 transitions
 # per 16 collected, epsilon 1 -> 0.05 over the first 50k of 200k environment steps.
 algo:
   lr: 5e-4

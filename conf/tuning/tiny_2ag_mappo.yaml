@@ -3,5 +3,5 @@
 # MAPPO's own entropy bonus (0.01, conf/algo/mappo.yaml). Without the mask seed 2 of the 20M-step
 # study plateaued at a greedy return of 1.38, as IPPO's main job did on one seed in five; with the
 # mask and 0.01 it learned (benchmarks/README.md).
-env:
-  action_mask: true
+defaults:
+  - tiny_2ag_ippo

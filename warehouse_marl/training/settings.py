@@ -277,17 +277,17 @@ def protocol_episode_steps(protocol: str) -> int:
 class StudySettings:
     """The study a run belongs to (``warehouse-marl-study NAME``), recorded in its ``config.yaml``.
 
-    ``frames`` (replaces ``train.total_frames``; None keeps each run's own) and ``seeds`` are the
-    study's budget; ``protocol`` (``paper`` | ``standard``) the RWARE episode length, None for studies
-    on other families; ``variant`` the grid entry this run is (``conf/variant/<variant>.yaml``:
-    algorithm, model and experiment preset).
+    ``frames`` and ``seeds`` are the study's budget: a study's YAML sets ``train.total_frames:
+    ${study.frames}`` (conf/study/paper.yaml), or leaves each run its tuned budget with ``frames: null``
+    (conf/study/mpe.yaml); :class:`TrainConfig` refuses a ``frames`` its run does not train.
+    ``protocol`` (``paper`` | ``standard``) is the RWARE episode length, None for studies on other
+    families. The grid entry a run is, is its ``experiment`` (:attr:`TrainConfig.experiment`).
     """
 
     name: str = "study"
     frames: int | None = None
     seeds: int = 3
     protocol: str | None = None
-    variant: str | None = None
 
     def __post_init__(self) -> None:
         _positive("study", seeds=self.seeds)
@@ -313,7 +313,7 @@ class TrainConfig:
     # torch threads of this run; None: torch's default (every core). conf/config.yaml derives it
     # from the Hydra launcher so that parallel jobs share the cores instead of oversubscribing them.
     threads: int | None = None
-    experiment: str = "default"  # the experiment preset (conf/experiment/), recorded for reports
+    experiment: str = "default"  # the experiment's name (conf/experiment/NAME.yaml), recorded for reports
     study: StudySettings | None = None  # set by warehouse-marl-study
 
     def __post_init__(self) -> None:
@@ -327,8 +327,12 @@ class TrainConfig:
             raise ValueError(f"model=gru is supported by qmix, vdn and iql; {self.algo.name} uses model=mlp")
         if not isinstance(self.resume, (bool, str)):
             raise ValueError(f"resume must be true/false or a path, got {self.resume!r}")
-        if self.study is not None and self.study.frames is not None:
-            self.train.total_frames = self.study.frames  # one budget for every run of the study
+        if self.study is not None and self.study.frames not in (None, self.train.total_frames):
+            # The study's directory is named by study.frames: a run training another budget would be
+            # filed under the wrong one (and resume=auto would judge it by the wrong total).
+            raise ValueError(f"study.frames={self.study.frames} but train.total_frames={self.train.total_frames}: "
+                             "a study's runs train its budget; set train.total_frames to the same value "
+                             "(conf/study/paper.yaml does, with train.total_frames: ${study.frames})")
         if self.threads is not None and self.threads <= 0:
             raise ValueError(f"threads must be a positive number of torch threads (or null for torch's default), "
                              f"got {self.threads}")
