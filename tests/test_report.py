@@ -39,12 +39,11 @@ def write_run(root: Path, name: str, final: float, *, algo: str = "qmix", seed: 
               "algo": {"name": algo}, "model": {"name": model}, "seed": seed, "train": {"total_frames": total_frames}}
     if action_mask is not None:
         config["env"]["action_mask"] = action_mask
-    if study_variant is not None:
+    if experiment is not None:
+        config["experiment"] = experiment
+    if study_variant is not None:  # how runs before issue 28 recorded their study grid entry
         config["study"] = {"variant": study_variant}
     OmegaConf.save(OmegaConf.create(config), run / "config.yaml")
-    if experiment:
-        (run / ".hydra").mkdir()
-        OmegaConf.save(OmegaConf.create([f"experiment={experiment}", f"seed={seed}"]), run / ".hydra" / "overrides.yaml")
     columns = ["frames", "train/wall_time", "train/team_return", "eval/team_return", "eval/agent_return",
                "eval_sampled/team_return"]
     half = last_frames // 2
@@ -139,23 +138,47 @@ def test_runs_with_and_without_the_action_mask_are_different_variants(tmp_path):
     assert float(rows["ippo+mask"]["mean"]) == pytest.approx(15.0)
 
 
-def test_a_study_variant_with_its_own_settings_is_its_own_variant(tmp_path):
-    """Two study variants on one preset (qmix_gru_fast, and qmix_gru_fast_4x32 which overrides its
-    updates) are two rows; variants named only by algorithm, model and preset keep the preset's label."""
+def test_runs_are_labelled_by_their_recorded_experiment_and_old_study_runs_pool_with_new_ones(tmp_path):
+    """The label shows the experiment a run's config.yaml records, except experiments that only choose
+    the algorithm (and model); a run from before issue 28 (its grid entry in study.variant, its preset in
+    experiment) is labelled as the same experiment run today, so the two pool as seeds of one row."""
     for seed, final in enumerate([1.0, 2.0]):
-        write_run(tmp_path / "runs", f"fast_s{seed}", final, model="gru", seed=seed, experiment="qmix_gru_fast",
-                  study_variant="qmix_gru_fast")
+        write_run(tmp_path / "runs", f"fast_s{seed}", final, model="gru", seed=seed, experiment="qmix_gru_fast")
         write_run(tmp_path / "runs", f"split_s{seed}", 3 * final, model="gru", seed=seed, experiment="qmix_gru_fast",
-                  study_variant="qmix_gru_fast_4x32")
+                  study_variant="qmix_gru_fast_4x32")  # before issue 28
         write_run(tmp_path / "runs", f"default_s{seed}", 0.0, model="gru", seed=seed, experiment="paper_default",
-                  study_variant="qmix_gru_paper_default")
-        write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, study_variant="ippo")
+                  study_variant="qmix_gru_paper_default")  # before issue 28
+        write_run(tmp_path / "runs", f"ippo_s{seed}", final, algo="ippo", seed=seed, experiment="ippo")
+        write_run(tmp_path / "runs", f"qmix_gru_s{seed}", final, model="gru", seed=seed, experiment="qmix_gru")
+    write_run(tmp_path / "runs", "split_s2", 6.0, model="gru", seed=2, experiment="qmix_gru_fast_4x32")
+    write_run(tmp_path / "runs", "default_s2", 0.0, model="gru", seed=2, experiment="qmix_gru_paper_default")
+    write_run(tmp_path / "runs", "quick_s0", 0.5, algo="ippo", experiment="quick")
     report(tmp_path / "runs", "--out", tmp_path / "out")
     rows = {row["variant"]: row for row in read_csv(tmp_path / "out" / "aggregate.csv")}
     assert set(rows) == {"qmix+gru [qmix_gru_fast]", "qmix+gru [qmix_gru_fast_4x32]", "qmix+gru [paper_default]",
-                         "ippo"}
-    assert float(rows["qmix+gru [qmix_gru_fast_4x32]"]["mean"]) == pytest.approx(4.5)
+                         "ippo", "qmix+gru", "ippo [quick]"}
+    assert rows["qmix+gru [qmix_gru_fast_4x32]"]["seeds"] == "0;1;2" and rows["qmix+gru [paper_default]"]["seeds"] == "0;1;2"
+    assert float(rows["qmix+gru [qmix_gru_fast_4x32]"]["mean"]) == pytest.approx(5.0)  # 3, 6 and 6
     assert float(rows["qmix+gru [qmix_gru_fast]"]["mean"]) == pytest.approx(1.5)
+    assert rows["qmix+gru [paper_default]"]["experiment"] == "paper_default" and rows["ippo"]["experiment"] == ""
+
+
+def test_metrics_are_read_as_python_floats_and_a_bad_cell_is_named(tmp_path):
+    from warehouse_marl.reporting.runs import load_run
+
+    run = write_run(tmp_path / "runs", "qmix_s0", 1.0)
+    metrics = run / "metrics.csv"
+    metrics.write_text("frames,train/team_return,eval/team_return\n1000,0.1,\n1000,,0.5\n2000,,0.1234567890123456789\n")
+    loaded = load_run(run)
+    assert loaded.final_return == float("0.1234567890123456789") and loaded.curve == ((1000, 0.5), (2000, loaded.final_return))
+    assert loaded.final_frames == loaded.last_frames == 2000 and loaded.wall_time is None
+    for text, message in (("frames,eval/team_return\n1000,0.5\n2000,half\n", r"line 3: eval/team_return='half' is not a number"),
+                          ("step,eval/team_return\n1,2\n", "has no 'frames' column"),
+                          ("", "has no 'frames' column"),
+                          ("frames,eval/team_return\n,2\n", "line 2 has no frame count")):
+        metrics.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            load_run(run)
 
 
 def test_one_variant_at_two_budgets_is_two_rows_and_a_run_cut_short_stays_with_its_budget(tmp_path):
@@ -236,7 +259,7 @@ def test_probability_of_improvement(tmp_path):
 def test_paper_number_only_under_the_papers_protocol(tmp_path):
     assert paper_figure("tiny-2ag", 100, "qmix").team_return == 3.25
     assert paper_figure("tiny-2ag", 500, "qmix") is None and paper_figure("tiny-2ag", 100, "vdn") is None
-    # the paper's QMIX figures are its optimized settings: its default preset has none beside it
+    # the paper's QMIX figures are its optimized settings: its default schedule has none beside it
     assert paper_figure("tiny-2ag", 100, "qmix", "paper_default") is None
     assert paper_figure("tiny-2ag", 100, "qmix", "qmix_gru_fast").team_return == 3.25
     # each figure names the paper's budget for it (QMIX needed more steps on the larger layouts)

@@ -32,8 +32,8 @@ from warehouse_marl.training.config import protocol_episode_steps
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "results"
-# A tiny study: two variants on tiny-2ag, one seed, 640 frames.
-TINY_STUDY = ["study.frames=640", "study.seeds=1", "hydra.sweeper.params.variant='random,iql'",
+# A tiny study: two experiments on tiny-2ag, one seed, 640 frames.
+TINY_STUDY = ["study.frames=640", "study.seeds=1", "hydra.sweeper.params.experiment='random,iql'",
               "hydra.sweeper.params.env=tiny_2ag", "algo.num_envs=8", "algo.frames_per_batch=160",
               "train.eval_episodes=2"]
 
@@ -150,41 +150,42 @@ def test_ray_launcher_configs_compose(launcher, address, task_cpus):
 def test_study_protocols_set_the_episode_length_and_the_budget():
     assert study_names() == ["continuous", "mpe", "paper"]
     assert (protocol_episode_steps("paper"), protocol_episode_steps("standard")) == (100, 500)
-    paper = settings("study=paper", "variant=qmix_gru_paper_default", "study.frames=200000")
+    paper = settings("study=paper", "experiment=qmix_gru_paper_default", "study.frames=200000")
     assert paper.env.overrides.max_steps == 100 and paper.train.total_frames == 200_000
     assert (paper.algo.name, paper.model.name, paper.algo.eps_anneal_frames) == ("qmix", "gru", 50_000)
     assert paper.train.eval_interval == 20_000 and paper.resume == "auto" and paper.study.protocol == "paper"
-    standard = settings("study=paper", "study.protocol=standard", "variant=ippo")
+    standard = settings("study=paper", "study.protocol=standard", "experiment=ippo")
     assert standard.env.overrides.max_steps == 500 and standard.algo.name == "ippo"
     assert standard.train.total_frames == 2_000_000
-    # the MPE study keeps each algorithm's tuned budget unless study.frames says otherwise
-    assert settings("study=mpe", "variant=masac", "env=mpe_simple_spread").train.total_frames == 30_000
-    assert settings("study=mpe", "variant=masac", "env=mpe_simple_spread", "study.frames=1000").train.total_frames == 1000
+    # the MPE study keeps each algorithm's tuned budget; one budget for every run is set on both keys
+    assert settings("study=mpe", "experiment=masac", "env=mpe_simple_spread").train.total_frames == 30_000
+    assert settings("study=mpe", "experiment=masac", "env=mpe_simple_spread", "study.frames=1000",
+                    "train.total_frames=1000").train.total_frames == 1000
+    with pytest.raises(Exception, match="study.frames=1000 but train.total_frames=30000"):
+        settings("study=mpe", "experiment=masac", "env=mpe_simple_spread", "study.frames=1000")
     # the continuous study too: the tuned 998,400 frames (the paper's 1M) for QMIX+GRU and IPPO
-    qmix = settings("study=continuous", "variant=qmix_gru", "env=continuous_warehouse")
+    qmix = settings("study=continuous", "experiment=qmix_gru", "env=continuous_warehouse")
     assert (qmix.algo.name, qmix.model.name, qmix.train.total_frames) == ("qmix", "gru", 998_400)
     assert qmix.env.family == "continuous" and qmix.resume == "auto"
-    assert settings("study=continuous", "variant=ippo", "env=continuous_warehouse", "study.frames=5000").train.total_frames == 5000
     with pytest.raises(Exception, match=r"study.protocol='long' is not valid; valid choices: \['paper', 'standard'\]"):
         settings("study=paper", "study.protocol=long")
     with pytest.raises(Exception, match="study.seeds must be > 0"):
         settings("study=paper", "study.seeds=0")
 
 
-def test_every_paper_variant_composes_into_its_algorithm():
-    config = compose_config("study=paper", "run_dir=unused", hydra_config=True)
-    variants = str(config.hydra.sweeper.params.variant).split(",")
-    assert variants == ["random", "ippo", "mappo", "iql", "vdn", "masac", "qmix_gru_fast_4x32",
-                        "qmix_gru_paper_default", "qmix_gru_paper_optimized"]
-    assert str(config.hydra.sweeper.params.env).split(",") == ["tiny_2ag", "small_4ag", "medium_6ag"]
-    for variant in variants:
-        algo = settings("study=paper", f"variant={variant}").algo.name
-        assert algo == variant.split("_")[0]
+@pytest.mark.parametrize("study", ["continuous", "mpe", "paper"])
+def test_every_grid_entry_of_a_study_composes_and_the_study_is_a_multirun(study):
+    config = compose_config(f"study={study}", "run_dir=unused", hydra_config=True)
+    assert config.hydra.mode == "MULTIRUN"
+    assert config.hydra.sweep.subdir == "${hydra:runtime.choices.experiment}/${env.name}/seed_${seed}"
+    for experiment in str(config.hydra.sweeper.params.experiment).split(","):
+        for env in str(config.hydra.sweeper.params.env).split(","):
+            assert settings(f"study={study}", f"experiment={experiment}", f"env={env}").algo.name == experiment.split("_")[0]
 
 
-def test_the_4x32_variant_splits_the_replay_of_qmix_gru_fast_into_four_updates():
-    fast = settings("study=paper", "variant=qmix_gru_fast")
-    split = settings("study=paper", "variant=qmix_gru_fast_4x32")
+def test_the_4x32_experiment_splits_the_replay_of_qmix_gru_fast_into_four_updates():
+    fast = settings("study=paper", "experiment=qmix_gru_fast")
+    split = settings("study=paper", "experiment=qmix_gru_fast_4x32")
     assert (split.algo.name, split.model.name) == ("qmix", "gru")
     assert (split.algo.updates_per_batch, split.algo.sequences_per_update) == (4, 32)
     # the same replayed steps per collected frame; the target refreshed every 50 batches (32k frames), not 200
@@ -195,21 +196,15 @@ def test_the_4x32_variant_splits_the_replay_of_qmix_gru_fast_into_four_updates()
     assert split.env.action_mask and split.env.state == "concat" and split.algo.window_starts == "episode"
 
 
-def test_the_eps50k_ablation_is_the_4x32_variant_with_the_paper_default_schedule():
-    split = settings("study=paper", "variant=qmix_gru_fast_4x32")
-    short = settings("study=paper", "variant=qmix_gru_fast_4x32_eps50k")
-    default = settings("study=paper", "variant=qmix_gru_paper_default")
+def test_the_eps50k_ablation_is_the_4x32_experiment_with_the_paper_default_schedule():
+    split = settings("study=paper", "experiment=qmix_gru_fast_4x32")
+    short = settings("study=paper", "experiment=qmix_gru_fast_4x32_eps50k")
+    default = settings("study=paper", "experiment=qmix_gru_paper_default")
     assert short.algo.eps_anneal_frames == default.algo.eps_anneal_frames == 50_000
     assert split.algo.eps_anneal_frames == 2_000_000
     split_algo, short_algo = dataclasses.asdict(split.algo), dataclasses.asdict(short.algo)
     differing = {key for key in split_algo if split_algo[key] != short_algo[key]}
     assert differing == {"eps_anneal_frames"} and short.env == split.env and short.model == split.model
-
-
-def test_the_continuous_study_grid():
-    config = compose_config("study=continuous", "run_dir=unused", hydra_config=True)
-    assert str(config.hydra.sweeper.params.variant).split(",") == ["random", "ippo", "qmix_gru"]
-    assert str(config.hydra.sweeper.params.env) == "continuous_warehouse"
 
 
 def test_study_cli_rejects_an_unknown_study_and_names_the_valid_ones(tmp_path):
@@ -226,7 +221,7 @@ def test_study_through_joblib_runs_in_parallel_and_a_rerun_skips_finished_runs(t
     runs = {name: sweep / name / "tiny_2ag" / "seed_0" for name in ("random", "iql")}
     for name, run_dir in runs.items():
         config = OmegaConf.load(run_dir / "config.yaml")
-        assert config.algo.name == name and config.study.variant == name and config.study.protocol == "paper"
+        assert config.algo.name == name and config.experiment == name and config.study.protocol == "paper"
         assert config.env.overrides.max_steps == 100 and config.train.total_frames == 640
         assert config.threads == max(available_cpus() // 2, 1), "two joblib jobs share the cores"
         assert config.run_dir == f"studies/paper/paper_protocol_640_frames/{name}/tiny_2ag/seed_0"
@@ -303,7 +298,7 @@ def test_export_copies_only_small_machine_independent_files(tmp_path):
     (run_dir / "metrics.csv").write_text("frames,eval/team_return\n640,0.5\n")
     (run_dir / "checkpoints" / "last.pt").write_bytes(b"weights")
     (run_dir / ".hydra" / "hydra.yaml").write_text(f"cwd: {tmp_path}\n")
-    (run_dir / ".hydra" / "overrides.yaml").write_text("- variant=random\n")
+    (run_dir / ".hydra" / "overrides.yaml").write_text("- experiment=random\n")
     (run_dir / "eval_episode.gif").write_bytes(b"G" * 400_000)
     assert export_study(tmp_path / "sweep", tmp_path / "unfinished") == [], "a run without checkpoint is not finished"
     copied = export_study(tmp_path / "sweep", tmp_path / "out", finished_only=False)
@@ -325,20 +320,6 @@ def test_committed_results_name_no_path_of_the_machine_that_made_them():
     assert not offending, "absolute paths in results/:\n" + "\n".join(offending[:20])
     assert not list(RESULTS.rglob("*.pt")), "checkpoints in results/"
     assert not [p for p in RESULTS.rglob("*.gif") if p.stat().st_size > 300_000], "GIFs over 300 kB in results/"
-
-
-def test_report_reads_the_experiment_recorded_in_config_yaml(tmp_path):
-    from warehouse_marl.reporting.runs import load_run
-
-    for experiment, variant in (("paper_default", "qmix+gru [paper_default]"), ("default", "qmix+gru")):
-        run_dir = tmp_path / experiment
-        run_dir.mkdir()
-        (run_dir / "config.yaml").write_text(
-            "env: {name: tiny_2ag, family: rware, task: tiny-2ag, overrides: {max_steps: 100}}\n"
-            f"algo: {{name: qmix}}\nmodel: {{name: gru}}\nseed: 1\nexperiment: {experiment}\nrun_dir: .\n")
-        (run_dir / "metrics.csv").write_text("frames,eval/team_return\n640,0.5\n")
-        run = load_run(run_dir)
-        assert run.variant == variant and run.episode_length == 100 and run.final_return == 0.5
 
 
 def test_a_random_run_evaluates_from_its_checkpoint(tmp_path, monkeypatch):

@@ -142,7 +142,7 @@ def aggregate(runs: list[Run], reps: int = 2000, seed: int = 0) -> list[Section]
             variants.append(VariantSummary(
                 variant=name, runs=variant_runs,
                 iqm=bootstrap(_iqm, scores, reps, seed), mean=bootstrap(_mean, scores, reps, seed),
-                paper=paper_figure(first.env_task, first.episode_length, first.algo, first.experiment)))
+                paper=paper_figure(first.env_task, first.episode_length, first.algo, first.experiment_label)))
         variants.sort(key=lambda v: (-v.iqm.value, v.variant))
         first = section_runs[0]
         section = Section(first.env_name, first.env_family, first.env_task, first.episode_length, variants)
@@ -265,7 +265,8 @@ def _rliable():
 
 def variant_records(sections: list[Section]) -> list[dict]:
     """One flat row per (section, variant): the columns of ``aggregate.csv``. Per-seed values are
-    ``;``-separated in seed order."""
+    ``;``-separated in seed order; ``experiment`` is the experiment as the row's label shows it
+    (:func:`~warehouse_marl.reporting.runs.experiment_label`, empty where it adds nothing)."""
     rows = []
     for section in sections:
         for v in section.variants:
@@ -273,7 +274,7 @@ def variant_records(sections: list[Section]) -> list[dict]:
             rows.append({
                 "env": section.env_name, "family": section.env_family, "task": section.env_task,
                 "episode_length": section.episode_length, "protocol": section.protocol,
-                "variant": v.variant, "algo": first.algo, "model": first.model, "experiment": first.experiment or "",
+                "variant": v.variant, "algo": first.algo, "model": first.model, "experiment": first.experiment_label or "",
                 "n_seeds": len(v.runs), "seeds": ";".join(str(run.seed) for run in v.runs),
                 "final_returns": ";".join(repr(run.final_return) for run in v.runs),
                 "final_sampled_returns": ";".join("" if run.final_sampled_return is None else repr(run.final_sampled_return)

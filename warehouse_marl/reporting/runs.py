@@ -3,17 +3,23 @@
 A run directory is any folder holding both ``config.yaml`` (the run's full OmegaConf config, as the
 trainer saves it) and ``metrics.csv`` (one row per log step, a ``frames`` column, greedy evaluation
 rows carrying ``eval/team_return``).
+
+A run is labelled by what its ``config.yaml`` records: algorithm, model, action mask and the
+``experiment`` key (the name of ``conf/experiment/NAME.yaml``, as Hydra chose it). Runs made before
+the ``variant`` group was folded into ``experiment`` (issue 28) recorded their study grid entry as
+``study.variant`` (named as today's experiments) and a preset as ``experiment``: the grid entry is
+their experiment.
 """
 
 from __future__ import annotations
 
-import csv
-import math
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 import yaml
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
@@ -25,6 +31,20 @@ SAMPLED_KEY = "eval_sampled/team_return"  # the same policy with sampled actions
 # Per env family: the ``env.overrides`` key that sets the episode length, and the length when unset.
 EPISODE_LENGTH = {"rware": ("max_steps", 500), "mpe": ("max_cycles", 25), "vmas": ("max_steps", 100),
                   "continuous": ("max_steps", 200)}
+
+
+# How an experiment appears in a run's label where not by its own name: the paper study's QMIX entries
+# are the paper's schedules with the algorithm and model chosen, which the label names already.
+EXPERIMENT_LABELS = {"qmix_gru_paper_default": "paper_default", "qmix_gru_paper_optimized": "paper_optimized"}
+
+
+def experiment_label(experiment: str | None, algo: str, model: str) -> str | None:
+    """What a run's label shows of its experiment, None for nothing: the experiments that only choose
+    the algorithm (and model), ``conf/experiment/<algo>.yaml`` and ``qmix_gru.yaml``, and ``default``
+    add nothing to the label; see :data:`EXPERIMENT_LABELS` for the rest."""
+    if experiment in (None, "", "default", algo, f"{algo}_{model}"):
+        return None
+    return EXPERIMENT_LABELS.get(experiment, experiment)
 
 
 class ReportError(Exception):
@@ -59,30 +79,23 @@ class Run:
     wall_time: float | None
     curve: tuple[tuple[int, float], ...]
     action_mask: bool = False  # the run's env.action_mask: the policy chose among the allowed actions only
-    study_variant: str | None = None  # the study grid entry (config ``study.variant``) that made the run
+
+    @property
+    def experiment_label(self) -> str | None:
+        """The experiment as the label shows it (:func:`experiment_label`), None where it adds nothing."""
+        return experiment_label(self.experiment, self.algo, self.model)
 
     @property
     def variant(self) -> str:
-        """The algorithm variant: ``algo`` (+ ``model`` unless mlp) (+ ``mask`` with the action mask)
-        (+ ``[experiment]``, or ``[study variant]`` when that names more than algorithm, model and
-        preset), e.g. ``qmix+gru [quick]``, ``ippo+mask``, ``qmix+gru+mask [qmix_gru_fast_4x32]``. The
-        mask is part of the name because it changes what is learned, and so is a study variant that
-        adds its own settings to a preset: such runs are different variants, never one pool of seeds."""
+        """The algorithm variant, the report's row label: ``algo`` (+ ``model`` unless mlp) (+ ``mask``
+        with the action mask) (+ ``[experiment label]``), e.g. ``qmix+gru [paper_default]``, ``ippo+mask``,
+        ``qmix+gru+mask [qmix_gru_fast_4x32]``. The mask is part of the name because it changes what is
+        learned, and so is the experiment: such runs are different variants, never one pool of seeds."""
         name = self.algo if self.model == "mlp" else f"{self.algo}+{self.model}"
         if self.action_mask:
             name += "+mask"
-        label = self.experiment
-        if self.study_variant and self.study_variant not in self._names_of_algorithm_and_preset():
-            label = self.study_variant
+        label = self.experiment_label
         return f"{name} [{label}]" if label else name
-
-    def _names_of_algorithm_and_preset(self) -> set[str]:
-        """Study variant names that select only the algorithm, model and preset (``ippo``,
-        ``qmix_gru``, ``qmix_gru_fast``, ``qmix_gru_paper_default``): their runs keep the preset's label."""
-        stems = {self.algo, f"{self.algo}_{self.model}"}
-        if self.experiment:
-            stems |= {f"{stem}_{self.experiment}" for stem in stems} | {self.experiment}
-        return stems
 
     @property
     def protocol(self) -> str:
@@ -183,7 +196,7 @@ def load_run(path: Path) -> Run:
         episode_length=episode_length(config),
         algo=_required(config, "algo.name"),
         model=str(OmegaConf.select(config, "model.name", default=None) or "mlp"),
-        experiment=_experiment(config, path),
+        experiment=_experiment(config),
         seed=int(_required(config, "seed")),
         total_frames=None if total_frames is None else int(total_frames),
         final_return=evals[final_frames][0],
@@ -194,7 +207,6 @@ def load_run(path: Path) -> Run:
         wall_time=wall_times[-1] if wall_times else None,
         curve=tuple((frames, value) for frames, (value, *_) in sorted(evals.items())),
         action_mask=bool(OmegaConf.select(config, "env.action_mask", default=False)),
-        study_variant=OmegaConf.select(config, "study.variant", default=None),
     )
 
 
@@ -212,19 +224,11 @@ def episode_length(config: DictConfig) -> int | None:
     return int(value) if value else default
 
 
-def _experiment(config: DictConfig, path: Path) -> str | None:
-    """The experiment preset: a config key ``experiment`` if the config records one, else the
-    ``experiment=NAME`` override Hydra saved in ``.hydra/overrides.yaml``. None for the default."""
-    value = OmegaConf.select(config, "experiment", default=None)
-    if isinstance(value, DictConfig):
-        value = value.get("name")
-    overrides = path / ".hydra" / "overrides.yaml"
-    if value is None and overrides.is_file():
-        for item in OmegaConf.load(overrides) or []:
-            key, sep, name = str(item).partition("=")
-            if sep and key.lstrip("+~") == "experiment":
-                value = name
-    return None if value in (None, "", "default") else str(value)
+def _experiment(config: DictConfig) -> str | None:
+    """The run's experiment: the config's ``experiment`` key, or for a study run made before issue 28
+    its grid entry ``study.variant``. None where the config records neither."""
+    value = OmegaConf.select(config, "study.variant", default=None) or OmegaConf.select(config, "experiment", default=None)
+    return None if value in (None, "") else str(value)
 
 
 def _required(config: DictConfig, key: str) -> str:
@@ -234,23 +238,31 @@ def _required(config: DictConfig, key: str) -> str:
     return str(value)
 
 
-def _read_metrics(path: Path) -> list[dict[str, float | None]]:
-    """``metrics.csv`` as rows of floats (None for an empty cell)."""
-    with open(path, newline="") as handle:
-        reader = csv.DictReader(handle)
-        if not reader.fieldnames or "frames" not in reader.fieldnames:
-            raise ValueError("metrics.csv has no 'frames' column")
-        rows = []
-        for line, row in enumerate(reader, start=2):
-            parsed = {}
-            for key, text in row.items():
-                if key is None or text in (None, ""):
-                    continue
-                try:
-                    parsed[key] = float(text)
-                except ValueError:
-                    raise ValueError(f"metrics.csv line {line}: {key}={text!r} is not a number") from None
-            if parsed.get("frames") is None or not math.isfinite(parsed["frames"]):
-                raise ValueError(f"metrics.csv line {line} has no frame count")
-            rows.append(parsed)
-    return rows
+def _read_metrics(path: Path) -> list[dict[str, float]]:
+    """``metrics.csv`` as rows of floats (an empty cell is left out of its row).
+
+    Read by pandas as text, then converted cell by cell with Python's ``float`` (the exact value of
+    the text, as the trainer wrote it); a cell that is not a number is named with its line.
+    """
+    try:
+        text = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except pd.errors.EmptyDataError:
+        raise ValueError("metrics.csv has no 'frames' column") from None
+    except pd.errors.ParserError as error:
+        raise ValueError(f"metrics.csv is not a table: {str(error).strip()}") from None
+    if "frames" not in text.columns:
+        raise ValueError("metrics.csv has no 'frames' column")
+    empty = text.eq("")
+    try:
+        values = text.mask(empty).astype(float)  # Python's float() of every cell; an empty one is NaN
+    except ValueError:
+        bad = text.mask(empty).apply(pd.to_numeric, errors="coerce").isna() & ~empty
+        row, column = (int(index[0]) for index in bad.to_numpy().nonzero())
+        raise ValueError(f"metrics.csv line {row + 2}: {text.columns[column]}={text.iat[row, column]!r} "
+                         "is not a number") from None
+    frames = values["frames"].to_numpy()
+    missing = ~np.isfinite(frames)
+    if missing.any():
+        raise ValueError(f"metrics.csv line {int(missing.nonzero()[0][0]) + 2} has no frame count")
+    cells, filled, columns = values.to_numpy(), ~empty.to_numpy(), list(text.columns)
+    return [{columns[j]: float(cells[i, j]) for j in filled[i].nonzero()[0]} for i in range(len(cells))]
