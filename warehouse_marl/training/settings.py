@@ -126,17 +126,17 @@ def protocol_episode_steps(protocol: str) -> int:
 class StudySettings:
     """The study a run belongs to (``warehouse-marl-study NAME``), recorded in its ``config.yaml``.
 
-    ``frames`` (replaces ``train.total_frames``; None keeps each run's own) and ``seeds`` are the
-    study's budget; ``protocol`` (``paper`` | ``standard``) the RWARE episode length, None for studies
-    on other families; ``variant`` the grid entry this run is (``conf/variant/<variant>.yaml``:
-    algorithm, model and experiment preset).
+    ``frames`` and ``seeds`` are the study's budget: a study's YAML sets ``train.total_frames:
+    ${study.frames}`` (conf/study/paper.yaml), or leaves each run its tuned budget with ``frames: null``
+    (conf/study/mpe.yaml); :class:`TrainConfig` refuses a ``frames`` its run does not train.
+    ``protocol`` (``paper`` | ``standard``) is the RWARE episode length, None for studies on other
+    families. The grid entry a run is, is its ``experiment`` (:attr:`TrainConfig.experiment`).
     """
 
     name: str = "study"
     frames: int | None = None
     seeds: int = 3
     protocol: str | None = None
-    variant: str | None = None
 
     def __post_init__(self) -> None:
         _positive("study", seeds=self.seeds)
@@ -163,7 +163,7 @@ class TrainConfig:
     # launcher runs jobs side by side, less the cores other processes keep busy; re-checked at every
     # log interval: warehouse_marl.training.threads), a positive int, or None (torch's default).
     threads: int | str | None = "auto"
-    experiment: str = "default"  # the experiment preset (conf/experiment/), recorded for reports
+    experiment: str = "default"  # the experiment's name (conf/experiment/NAME.yaml), recorded for reports
     study: StudySettings | None = None  # set by warehouse-marl-study
 
     def __post_init__(self) -> None:
@@ -176,8 +176,12 @@ class TrainConfig:
         check_model(self.algo.name, self.model.name)  # model=gru needs an algorithm with recurrent agents
         if not isinstance(self.resume, (bool, str)):
             raise ValueError(f"resume must be true/false or a path, got {self.resume!r}")
-        if self.study is not None and self.study.frames is not None:
-            self.train.total_frames = self.study.frames  # one budget for every run of the study
+        if self.study is not None and self.study.frames not in (None, self.train.total_frames):
+            # The study's directory is named by study.frames: a run training another budget would be
+            # filed under the wrong one (and resume=auto would judge it by the wrong total).
+            raise ValueError(f"study.frames={self.study.frames} but train.total_frames={self.train.total_frames}: "
+                             "a study's runs train its budget; set train.total_frames to the same value "
+                             "(conf/study/paper.yaml does, with train.total_frames: ${study.frames})")
         check_threads_setting(self.threads)
 
 
