@@ -323,8 +323,8 @@ def test_episode_length_of_each_family():
     assert length("unity") is None and length("unity", max_steps=80) == 80
 
 
-# (g) the results block of a README, rewritten from the report
-def test_readme_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
+# (g) the results block of a page (the docs' results page), rewritten from the report
+def test_results_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
     from warehouse_marl.reporting.readme import BEGIN, END
 
     monkeypatch.chdir(tmp_path)
@@ -333,10 +333,11 @@ def test_readme_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
     write_run(tmp_path / "runs", "ippo_s0", 9.0, algo="ippo", max_steps=None, sampled=8.0)
     # markers quoted inside a sentence are text, not markers
     head, tail = f"# Title\n\nThe lines `{BEGIN}` and `{END}` mark it.\n\n", "\n\nText after, kept.\n"
-    readme = tmp_path / "README.md"
-    readme.write_text(f"{head}{BEGIN}\nan old, hand-written table\n{END}{tail}")
-    report("runs", "--out", "report", "--readme", "README.md")
-    text = readme.read_text()
+    (tmp_path / "docs").mkdir()
+    page = tmp_path / "docs" / "results.md"
+    page.write_text(f"{head}{BEGIN}\nan old, hand-written table\n{END}{tail}")
+    report("runs", "--out", "report", "--page", "docs/results.md")
+    text = page.read_text()
     assert text.startswith(head + BEGIN + "\n") and text.endswith(END + tail)
     block = text[len(head) + len(BEGIN):len(text) - len(END + tail)]
     assert "hand-written" not in block
@@ -347,27 +348,43 @@ def test_readme_block_is_rewritten_from_the_report(tmp_path, monkeypatch):
     assert gru.endswith("| 2,000 | 3.25 (20M steps) |")
     (ippo,) = [row for row in rows if "| ippo |" in row]
     assert "standard protocol (500-step episodes)" in ippo and "| 8.00 |" in ippo and ippo.endswith("| — |")
-    assert "`warehouse-marl-report runs --out report --readme README.md`" in block
+    # the command that made it, as typed again from the same folder (the repository root)
+    assert "`warehouse-marl-report runs --out report --page docs/results.md`" in block
     assert str(tmp_path) not in text
     # the same runs again give the same file
-    report("runs", "--out", "report", "--readme", "README.md", "--force")
-    assert readme.read_text() == text
+    report("runs", "--out", "report", "--page", "docs/results.md", "--force")
+    assert page.read_text() == text
 
 
-def test_readme_row_of_a_cut_run_names_the_budget_it_fell_short_of(tmp_path, monkeypatch):
+def test_results_page_outside_the_current_folder_names_paths_from_its_own_folder(tmp_path, monkeypatch):
+    """Run from elsewhere, the recorded command is relative to the page's folder: never this machine's paths;
+    ``--readme`` (the option's older name, in the commands recorded under results/) still works."""
+    from warehouse_marl.reporting.readme import BEGIN, END
+
+    write_run(tmp_path / "project" / "runs", "qmix_s0", 1.0)
+    page = tmp_path / "project" / "README.md"
+    page.write_text(f"{BEGIN}\n{END}\n")
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    report(str(tmp_path / "project" / "runs"), "--out", str(tmp_path / "project" / "report"), "--readme", str(page))
+    text = page.read_text()
+    assert "`warehouse-marl-report runs --out report --page README.md`" in text and str(tmp_path) not in text
+
+
+def test_results_row_of_a_cut_run_names_the_budget_it_fell_short_of(tmp_path, monkeypatch):
     from warehouse_marl.reporting.readme import BEGIN, END
 
     monkeypatch.chdir(tmp_path)
     write_run(tmp_path / "runs", "iql_s0", 2.0, algo="iql", seed=0)
     write_run(tmp_path / "runs", "iql_s1", 1.0, algo="iql", seed=1, last_frames=1000)  # cut: 1000 of 2000
-    (tmp_path / "README.md").write_text(f"{BEGIN}\n{END}\n")
-    report("runs", "--out", "report", "--readme", "README.md")
-    (row,) = [line for line in (tmp_path / "README.md").read_text().splitlines() if "| iql |" in line]
+    (tmp_path / "results.md").write_text(f"{BEGIN}\n{END}\n")
+    report("runs", "--out", "report", "--page", "results.md")
+    (row,) = [line for line in (tmp_path / "results.md").read_text().splitlines() if "| iql |" in line]
     assert "| 2.00, 1.00 † |" in row and "| 1,000–2,000 of 2,000 † |" in row
-    assert "† a run cut short of its `train.total_frames`" in (tmp_path / "README.md").read_text()
+    assert "† a run cut short of its `train.total_frames`" in (tmp_path / "results.md").read_text()
 
 
-def test_readme_without_its_markers_is_refused_untouched(tmp_path, capsys):
+def test_results_page_without_its_markers_is_refused_untouched(tmp_path, capsys):
     from warehouse_marl.reporting.readme import BEGIN, END
 
     write_run(tmp_path / "runs", "qmix_s0", 1.0)
@@ -377,11 +394,11 @@ def test_readme_without_its_markers_is_refused_untouched(tmp_path, capsys):
         readme = tmp_path / f"{name}.md"
         readme.write_text(content)
         with pytest.raises(SystemExit) as exit_info:
-            main([str(tmp_path / "runs"), "--out", str(tmp_path / name), "--readme", str(readme), "--reps", "20"])
+            main([str(tmp_path / "runs"), "--out", str(tmp_path / name), "--page", str(readme), "--reps", "20"])
         assert exit_info.value.code == 2
         error = capsys.readouterr().err
         assert BEGIN in error and END in error, name
         assert readme.read_text() == content and not (tmp_path / name).exists(), name  # nothing written
     with pytest.raises(SystemExit):
-        main([str(tmp_path / "runs"), "--out", str(tmp_path / "x"), "--readme", str(tmp_path / "missing.md")])
+        main([str(tmp_path / "runs"), "--out", str(tmp_path / "x"), "--page", str(tmp_path / "missing.md")])
     assert "missing.md: no such file" in capsys.readouterr().err

@@ -3,12 +3,13 @@
     warehouse-marl-report outputs/ multirun/ --out report           # every run found under both
     warehouse-marl-report results/mpe --out reports/mpe --reps 5000 --seed 1
     warehouse-marl-report runs/ --out report --force                 # replace an earlier report
-    warehouse-marl-report results/tiny2ag --out results/tiny2ag/report --readme README.md
+    warehouse-marl-report results/mpe --out results/mpe/report --page docs/results.md   # + the results page
 
 Writes into OUT (default ``report``): ``report.md``, one ``curves_<env>_<length>steps.png`` per
 section, ``aggregate.csv`` (one row per section x variant), ``improvement.csv`` (one row per pair)
 and ``aggregate.json`` (all of it, per-seed runs and curves included). Run directories are only read.
-With ``--readme FILE``, also rewrites the marked results block of FILE (``reporting/readme.py``).
+With ``--page FILE`` (formerly ``--readme``), also rewrites the marked results block of FILE
+(``reporting/readme.py``): the documentation's results page is ``docs/results.md``.
 """
 
 from __future__ import annotations
@@ -23,18 +24,18 @@ from warehouse_marl.reporting.runs import ReportError, load_runs
 
 
 def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, seed: int = 0,
-                force: bool = False, readme: Path | None = None) -> Path:
+                force: bool = False, page: Path | None = None) -> Path:
     """Find and load the runs under ``dirs``, aggregate them and write the report files into ``out``;
-    with ``readme``, also replace that markdown file's results block with the summary table.
+    with ``page``, also replace that markdown file's results block with the summary table.
 
     Returns the path of ``report.md``. Raises ReportError for a missing DIR, no run directories, no
     usable run, an ``out`` inside a run directory, an existing ``out/report.md`` without ``force``, or
-    a ``readme`` without its pair of markers (checked before anything is written).
+    a ``page`` without its pair of markers (checked before anything is written).
     """
     from warehouse_marl.reporting.aggregate import aggregate, write_tables
     from warehouse_marl.reporting.markdown import render_report
     from warehouse_marl.reporting.plots import plot_section
-    from warehouse_marl.reporting.readme import check_markers, replace_block, results_table
+    from warehouse_marl.reporting.readme import check_markers, regenerate_command, replace_block, results_table
 
     if reps < 1:
         raise ReportError(f"--reps must be >= 1, got {reps}")
@@ -54,8 +55,8 @@ def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, 
     if report.exists() and not force:
         raise ReportError(f"{report} already exists; pass --force to overwrite it")
 
-    if readme is not None:
-        check_markers(readme)  # refuse a file without the markers before any report file is written
+    if page is not None:
+        check_markers(page)  # refuse a file without the markers before any report file is written
     sections = aggregate(runs, reps=reps, seed=seed)
     settings = {"dirs": [str(d) for d in dirs], "reps": reps, "seed": seed, "confidence": 0.95,
                 "rliable": metadata.version("rliable")}
@@ -66,12 +67,8 @@ def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, 
             images[section.slug] = plot_section(section, out / f"curves_{section.slug}.png").name
     write_tables(sections, skipped, out, settings)
     report.write_text(render_report(sections, skipped, settings, images))
-    if readme is not None:
-        # The command as run from the file's folder: relative paths, none of this machine's.
-        base = Path(readme).parent
-        inputs = " ".join(os.path.relpath(d, base) for d in dirs)
-        command = f"warehouse-marl-report {inputs} --out {os.path.relpath(out, base)} --readme {Path(readme).name}"
-        replace_block(readme, results_table(sections, command))
+    if page is not None:
+        replace_block(page, results_table(sections, regenerate_command(dirs, out, page)))
     return report
 
 
@@ -86,13 +83,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--reps", type=int, default=2000, help="bootstrap replications (default: 2000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the bootstrap's RNG (default: 0)")
     parser.add_argument("--force", action="store_true", help="overwrite an existing OUT/report.md")
-    parser.add_argument("--readme", type=Path, default=None, metavar="FILE",
+    parser.add_argument("--page", "--readme", dest="page", type=Path, default=None, metavar="FILE",
                         help="also rewrite FILE's block between the lines <!-- warehouse-marl-report:results:begin --> "
-                             "and <!-- warehouse-marl-report:results:end --> with the results table")
+                             "and <!-- warehouse-marl-report:results:end --> with the results table (the docs' results page: docs/results.md; --readme is the older name)")
     args = parser.parse_args(argv)
     try:
         report = make_report(args.dirs, args.out, reps=args.reps, seed=args.seed, force=args.force,
-                             readme=args.readme)
+                             page=args.page)
     except ReportError as error:
         parser.error(str(error))
     print(f"warehouse-marl-report: wrote {report} (and its PNGs, aggregate.csv, improvement.csv, aggregate.json)")

@@ -1,7 +1,8 @@
-"""The results table a report writes into another markdown file (``warehouse-marl-report --readme``).
+"""The results table a report writes into a markdown page (``warehouse-marl-report --page FILE``).
 
-A README quotes its results; copied by hand they drift from the runs. ``--readme README.md`` makes
-the report rewrite one marked block of that file from the same numbers as ``report.md``::
+A page that quotes results drifts from the runs when copied by hand. ``--page docs/results.md`` (the
+documentation's results page; ``--readme`` is the older name of the option) makes the report rewrite
+one marked block of that file from the same numbers as ``report.md``::
 
     <!-- warehouse-marl-report:results:begin -->
     ... (everything here is replaced) ...
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from warehouse_marl.reporting.aggregate import Section, VariantSummary
@@ -64,9 +66,21 @@ def _millions(frames: int) -> str:
     return f"{frames / 1e6:.2f}M" if frames >= 1_000_000 else f"{frames:,}"
 
 
+def regenerate_command(dirs: Sequence[str | os.PathLike], out: Path, page: Path) -> str:
+    """The report command that rewrites ``page``, as it is typed again to regenerate it: paths relative
+    to the current directory when ``page`` lies inside it (a page under ``docs/`` is rewritten from the
+    repository root), else relative to the page's own folder; never an absolute path of this machine."""
+    page = Path(page)
+    cwd = Path.cwd().resolve()
+    base = cwd if cwd in page.resolve().parents else page.resolve().parent
+    inputs = " ".join(os.path.relpath(Path(d).resolve(), base) for d in dirs)
+    return (f"warehouse-marl-report {inputs} --out {os.path.relpath(Path(out).resolve(), base)} "
+            f"--page {os.path.relpath(page.resolve(), base)}")
+
+
 def _marker_lines(text: str) -> tuple[list[int], list[int]]:
     """Indices of the lines that are exactly a BEGIN or END marker (surrounding spaces allowed): a
-    marker quoted inside a sentence, as in this project's README, is not one."""
+    marker quoted inside a sentence, as in this project's docs, is not one."""
     lines = text.splitlines()
     return ([i for i, line in enumerate(lines) if line.strip() == BEGIN],
             [i for i, line in enumerate(lines) if line.strip() == END])
@@ -77,11 +91,11 @@ def check_markers(path: Path) -> str:
     BEGIN line before exactly one END line."""
     path = Path(path)
     if not path.is_file():
-        raise ReportError(f"--readme {path}: no such file")
+        raise ReportError(f"--page {path}: no such file")
     text = path.read_text(encoding="utf-8")
     begins, ends = _marker_lines(text)
     if len(begins) != 1 or len(ends) != 1 or begins[0] > ends[0]:
-        raise ReportError(f"--readme {path}: needs exactly one line {BEGIN} followed later by one line {END} "
+        raise ReportError(f"--page {path}: needs exactly one line {BEGIN} followed later by one line {END} "
                           f"(found {len(begins)} begin and {len(ends)} end marker lines); add them, each on a line "
                           "of its own, where the table should go")
     return text
