@@ -1,4 +1,5 @@
 import os
+import re
 import sys
 
 import pytest
@@ -10,11 +11,35 @@ sys.path.insert(0, os.path.dirname(__file__))
 # Two cores: keep torch from oversubscribing them when pytest runs in parallel with other work.
 torch.set_num_threads(min(2, torch.get_num_threads()))
 
+LEARNING_LEFT_OUT = pytest.StashKey[int]()
+
+
+def names_learning(markexpr: str) -> bool:
+    """Whether a ``-m`` expression names the ``learning`` marker (``learning``, ``learning and not slow``,
+    ``not learning``...); ``learning_rate`` or an empty expression does not."""
+    return re.search(r"(?<![\w.])learning(?![\w.])", markexpr) is not None
+
 
 def pytest_collection_modifyitems(config, items):
-    if torch.cuda.is_available():
-        return
-    skip_gpu = pytest.mark.skip(reason="needs a CUDA device")
-    for item in items:
-        if "gpu" in item.keywords:
-            item.add_marker(skip_gpu)
+    # The learning tier (learning runs, notebooks, real sweeps) takes longer than the rest together:
+    # it runs only when asked for by name (python -m pytest -m learning), never as part of a broader
+    # selection such as the README's -m "not slow" or a bare pytest.
+    if not names_learning(config.getoption("markexpr") or ""):
+        learning = [item for item in items if item.get_closest_marker("learning")]
+        if learning:
+            config.hook.pytest_deselected(items=learning)
+            items[:] = [item for item in items if not item.get_closest_marker("learning")]
+        config.stash[LEARNING_LEFT_OUT] = len(learning)
+    if not torch.cuda.is_available():
+        skip_gpu = pytest.mark.skip(reason="needs a CUDA device")
+        for item in items:
+            if "gpu" in item.keywords:
+                item.add_marker(skip_gpu)
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    left_out = config.stash.get(LEARNING_LEFT_OUT, 0)
+    if left_out:
+        tests = "test" if left_out == 1 else "tests"
+        terminalreporter.write_line(f"{left_out} learning-tier {tests} left out (marked 'learning'); run them with: "
+                                    f"python -m pytest -m learning")

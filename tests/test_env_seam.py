@@ -2,20 +2,19 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from in_process import train
 from tensordict import TensorDict
 from torchrl.data import Bounded, Composite, Unbounded
 from torchrl.envs.utils import check_env_specs
-from training_app import train
 
 from warehouse_marl.envs import ConcatAgentObservations, EnvInfo, MultiAgentKeys, RwareEnv
 from warehouse_marl.envs.mpe import MpeEnv, make_torchrl_mpe
 from warehouse_marl.envs.mpe.env import make_parallel_env, wrap_with_torchrl
+from warehouse_marl.evaluate import evaluate_checkpoint
 from warehouse_marl.training.replay import Compactor, compact_dtype
 
 SPREAD = {"N": 3, "local_ratio": 0.5, "max_cycles": 25}
@@ -153,59 +152,48 @@ def test_rware_replay_is_compact_and_mpe_replay_is_not():
     assert stored["agents", "observation"].dtype == torch.float32
 
 
-# ---------------------------------------------------------------------------- the CLI on MPE
+# ---------------------------------------------------------------------------- training on MPE (in process)
 @pytest.mark.parametrize("algo", ALGORITHMS)
 def test_every_algorithm_trains_on_mpe(algo, tmp_path):
     run_dir = tmp_path / algo
-    result = train(f"algo={algo}", *QUICK_MPE, *QUICK_ALGO[algo], f"hydra.run.dir={run_dir}", cwd=tmp_path)
-    assert f"{algo} on mpe_simple_spread (mpe simple_spread" in result.stdout
+    run = train(f"algo={algo}", *QUICK_MPE, *QUICK_ALGO[algo], run_dir=run_dir)
+    assert run.summary.startswith(f"{algo} on mpe_simple_spread (mpe simple_spread")
     for name in ("config.yaml", "metrics.csv", "checkpoints/last.pt", "eval_episode.gif", "learning_curve.png"):
         assert (run_dir / name).is_file(), name
     text = (run_dir / "metrics.csv").read_text()
     assert "eval/team_return" in text and "eval/agent_return" in text and "deliveries" not in text
     if algo == "masac":  # the evaluation app rebuilds an MPE run from its checkpoint
-        result = subprocess.run([sys.executable, "-m", "warehouse_marl.evaluate", f"checkpoint={run_dir}", "episodes=3",
-                                 f"gif={tmp_path / 'eval.gif'}"], capture_output=True, text=True, timeout=300)
-        assert result.returncode == 0, result.stderr[-2000:]
-        assert "eval/agent_return=" in result.stdout and (tmp_path / "eval.gif").is_file()
+        results = evaluate_checkpoint(run_dir, episodes=3, gif=str(tmp_path / "eval.gif"))
+        assert "eval/agent_return" in results and (tmp_path / "eval.gif").is_file()
 
 
 @pytest.mark.parametrize("critic", ["joint_actions", "local"])
 def test_masac_with_another_critic_trains_and_evaluates(critic, tmp_path):
     run_dir = tmp_path / critic
-    train("algo=masac", f"algo.critic={critic}", *QUICK_MPE, *QUICK_ALGO["masac"], f"hydra.run.dir={run_dir}",
-          cwd=tmp_path)
-    result = subprocess.run([sys.executable, "-m", "warehouse_marl.evaluate", f"checkpoint={run_dir}", "episodes=3",
-                             "gif=none"], capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stderr[-2000:]
-    assert "eval/agent_return=" in result.stdout
+    train("algo=masac", f"algo.critic={critic}", *QUICK_MPE, *QUICK_ALGO["masac"], run_dir=run_dir)
+    assert "eval/agent_return" in evaluate_checkpoint(run_dir, episodes=3, gif="none")
 
 
 def test_mpe_with_gru_agents(tmp_path):
     train("algo=qmix", "model=gru", "algo.seq_len=25", "algo.sequences_per_update=4", *QUICK_MPE,
-          f"hydra.run.dir={tmp_path / 'gru'}", cwd=tmp_path)
+          run_dir=tmp_path / "gru")
 
 
 def test_an_env_without_state_refuses_qmix_and_trains_ippo(tmp_path):
-    result = train("algo=qmix", "env.state=none", *QUICK_MPE, *QUICK_ALGO["qmix"],
-                   f"hydra.run.dir={tmp_path / 'q'}", cwd=tmp_path, check=False)
-    assert result.returncode != 0
-    assert "qmix needs a global 'state'" in result.stderr and "env.state=concat" in result.stderr
-    assert "Traceback" not in result.stderr
-    train("algo=ippo", "env.state=none", *QUICK_MPE, *QUICK_ALGO["ippo"], f"hydra.run.dir={tmp_path / 'i'}",
-          cwd=tmp_path)
-    train("algo=qmix", "env.state=concat", *QUICK_MPE, *QUICK_ALGO["qmix"], f"hydra.run.dir={tmp_path / 'c'}",
-          cwd=tmp_path)
+    with pytest.raises(ValueError, match="qmix needs a global 'state'") as refused:
+        train("algo=qmix", "env.state=none", *QUICK_MPE, *QUICK_ALGO["qmix"], run_dir=tmp_path / "q")
+    assert "env.state=concat" in str(refused.value)
+    train("algo=ippo", "env.state=none", *QUICK_MPE, *QUICK_ALGO["ippo"], run_dir=tmp_path / "i")
+    train("algo=qmix", "env.state=concat", *QUICK_MPE, *QUICK_ALGO["qmix"], run_dir=tmp_path / "c")
 
 
 def test_masac_needs_a_state_only_with_a_centralised_critic(tmp_path):
-    result = train("algo=masac", "algo.critic=state", "env.state=none", *QUICK_MPE, *QUICK_ALGO["masac"],
-                   f"hydra.run.dir={tmp_path / 'state'}", cwd=tmp_path, check=False)
-    assert result.returncode != 0 and "masac needs a global 'state'" in result.stderr
-    assert "algo.critic=local" in result.stderr and "Traceback" not in result.stderr
+    with pytest.raises(ValueError, match="masac needs a global 'state'") as refused:
+        train("algo=masac", "algo.critic=state", "env.state=none", *QUICK_MPE, *QUICK_ALGO["masac"],
+              run_dir=tmp_path / "state")
+    assert "algo.critic=local" in str(refused.value)
     run_dir = tmp_path / "local"
-    train("algo=masac", "algo.critic=local", "env.state=none", *QUICK_MPE, *QUICK_ALGO["masac"],
-          f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    train("algo=masac", "algo.critic=local", "env.state=none", *QUICK_MPE, *QUICK_ALGO["masac"], run_dir=run_dir)
     assert (run_dir / "checkpoints" / "last.pt").is_file()
 
 
@@ -228,21 +216,21 @@ def test_vmas_through_the_seam(tmp_path):
     assert info.group == "agents" and info.n_actions == 9 and info.state_shape is None
     for algo in ("ippo", "qmix"):
         train(f"algo={algo}", "env=vmas_navigation", *QUICK_MPE[1:], *QUICK_ALGO[algo], "algo.num_envs=4",
-              f"hydra.run.dir={tmp_path / algo}", cwd=tmp_path)
+              run_dir=tmp_path / algo)
     with pytest.raises(ValueError, match="unknown VMAS scenario 'navigatoin'"):
         VmasFamily(VmasSettings(name="x", task="navigatoin"))
 
 
+@pytest.mark.learning
 def test_masac_learns_simple_spread(tmp_path):
     """MASAC beats random play on simple_spread within a CI budget.
 
     Random play scores about -81 per episode (benchmarks/mpe_references.py, 200 episodes) and a
     constant action about -114; 100 greedy evaluation episodes have a standard error of ~2.
     """
-    run_dir = tmp_path / "masac"
-    result = train("env=mpe_simple_spread", "algo=masac", "train.total_frames=12000", "train.eval_interval=12000",
-                   "train.gif=false", "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
-    final = float(result.stdout.split("greedy team return ")[1].split()[0])
+    run = train("env=mpe_simple_spread", "algo=masac", "train.total_frames=12000", "train.eval_interval=12000",
+                "train.gif=false", "train.progress_bar=false", run_dir=tmp_path / "masac")
+    final = run.final["eval/team_return"]
     assert final > -72, f"MASAC greedy team return {final:.1f} after 12k steps (random: -81)"
 
 

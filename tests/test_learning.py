@@ -54,6 +54,7 @@ def test_random_policy_scores_near_zero():
     assert rollout["next", "agents", "reward"].sum((1, 2, 3)).mean() < 0.15
 
 
+@pytest.mark.learning
 @pytest.mark.parametrize("algo", sorted(LEARNING))
 def test_algorithm_learns(algo, tmp_path):
     overrides, frames, threshold = LEARNING[algo]

@@ -53,6 +53,7 @@ def test_stored_notebook_reads_well(name):
             assert not match, f"{name} cell {index} shows a machine path: ...{text[max(match.start() - 60, 0):][:160]}"
 
 
+@pytest.mark.learning  # a reader's run: notebooks 02 and 03 train (03 until PPO learns), each in a fresh kernel
 @pytest.mark.parametrize("name", NAMES)
 def test_notebook_runs(name):
     notebook = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
