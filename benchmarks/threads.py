@@ -1,7 +1,7 @@
 """Frames/s of the default IPPO run with threads=1, 2 and auto, alone and beside one busy process.
 
     python benchmarks/threads.py                  # 128k frames per run (5 batches of 25,600)
-    python benchmarks/threads.py --frames 76800   # shorter (at least 3 batches: 1 warm-up + 2 timed)
+    python benchmarks/threads.py --frames 51200   # shorter (at least 2 batches: 1 warm-up + 1 timed)
 
 Each run is ``warehouse-marl-train``'s default (IPPO on tiny-2ag, 512 envs) through the real
 :class:`~warehouse_marl.training.Trainer`, a log row per collector batch; frames/s is that of the
@@ -76,10 +76,10 @@ def measure(threads: str, frames: int, run_dir: Path) -> tuple[float, list[int],
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=128_000, help="frames per run (multiple of 25,600, >= 3 batches)")
+    parser.add_argument("--frames", type=int, default=128_000, help="frames per run (multiple of 25,600, >= 2 batches)")
     args = parser.parse_args()
-    if args.frames < 3 * BATCH:
-        parser.error(f"--frames must be at least {3 * BATCH} (one warm-up batch and two timed ones)")
+    if args.frames < 2 * BATCH:
+        parser.error(f"--frames must be at least {2 * BATCH} (one warm-up batch and one timed)")
     register_schemas()
     start_load = os.getloadavg()
     print(f"CPU: {cpu_model()}; cores this process may use: {available_cpus()}; torch {torch.__version__}; "
