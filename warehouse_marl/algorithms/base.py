@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import Any
 
 from tensordict import TensorDictBase
@@ -81,8 +82,19 @@ def linear_schedule(frames: int, start: float, end: float, anneal_frames: int) -
 Builder = Callable[[EnvInfo, Any, Any], AlgorithmParts]
 Prepare = Callable[[TensorDictBase], TensorDictBase]
 
-# ``algo.reward``: what the agents are trained on.
-REWARDS = ("individual", "team")
+class Choice(StrEnum):
+    """A setting's valid values, each member's name equal to its value (OmegaConf reads YAML values by
+    name). A member is a ``str``: it compares, hashes and formats as its value."""
+
+
+class Reward(Choice):
+    """``algo.reward``: what the agents are trained on, the env family's team reward or each agent's own."""
+
+    individual = "individual"
+    team = "team"
+
+
+REWARDS = tuple(reward.value for reward in Reward)
 
 
 @dataclass(frozen=True)

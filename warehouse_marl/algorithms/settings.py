@@ -16,10 +16,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any, TypeVar
 
-from warehouse_marl.algorithms.base import ALGORITHMS, check_reward, default_reward
+from warehouse_marl.algorithms.base import ALGORITHMS, Choice, Reward, check_reward, default_reward
 
 
 def check_positive(owner: str, **values: float) -> None:
@@ -36,11 +35,6 @@ def check_choice(owner: str, name: str, value: Any, choices: Iterable) -> None:
         raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: {sorted(choices)}")
 
 
-class Choice(StrEnum):
-    """A setting's valid values, each member's name equal to its value (OmegaConf reads YAML values by
-    name). A member is a ``str``: it compares, hashes and formats as its value."""
-
-
 C = TypeVar("C", bound=Choice)
 
 
@@ -52,13 +46,6 @@ def to_choice(owner: str, name: str, value: Any, choices: type[C]) -> C:
     except ValueError:
         raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: "
                          f"{sorted(choice.value for choice in choices)}") from None
-
-
-class Reward(Choice):
-    """``algo.reward``: the env family's team reward, or each agent's own."""
-
-    individual = "individual"
-    team = "team"
 
 
 class Optimizer(Choice):
