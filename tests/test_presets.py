@@ -145,7 +145,7 @@ def files_setting_each_key(overrides: list[str]) -> dict[str, list[str]]:
         path = CONF / f"{entry.config_path}.yaml"
         if entry.config_path is None or entry.config_path.startswith("hydra/") or not path.is_file():
             continue
-        content = {key: value for key, value in (yaml.safe_load(path.read_text()) or {}).items() if key != "defaults"}
+        content = own_keys(path)
         package = "" if entry.package in ("", "_global_", None) else f"{entry.package}."
         for key in flat(content):
             if not key.startswith("hydra."):
@@ -153,12 +153,19 @@ def files_setting_each_key(overrides: list[str]) -> dict[str, list[str]]:
     return homes
 
 
+@functools.cache
+def own_keys(path: Path) -> dict:
+    """What a YAML file sets itself: its content without its defaults list."""
+    return {key: value for key, value in (yaml.safe_load(path.read_text()) or {}).items() if key != "defaults"}
+
+
 def shipped_compositions() -> list[list[str]]:
-    """Every shipped experiment on its own and on each env that has tuning for its algorithm, and
+    """Every shipped experiment on its own (the default env), every env x algo pair with tuning, and
     every grid entry (experiment x env) of every shipped study."""
     compositions = [[f"experiment={name}"] for name in EXPERIMENTS]
-    tuned_envs = {path.stem.rsplit("_", 1)[0] for path in (CONF / "tuning").glob("*.yaml")}
-    compositions += [[f"experiment={name}", f"env={env}"] for name in EXPERIMENTS for env in sorted(tuned_envs)]
+    for path in sorted((CONF / "tuning").glob("*.yaml")):
+        env, algo = path.stem.rsplit("_", 1)
+        compositions.append([f"env={env}", f"algo={algo}"])
     for study in STUDIES:
         params = yaml.safe_load((CONF / "study" / f"{study}.yaml").read_text())["hydra"]["sweeper"]["params"]
         for experiment in str(params["experiment"]).split(","):
@@ -177,20 +184,20 @@ def test_every_key_of_a_shipped_experiment_has_at_most_three_homes():
     assert not crowded, "\n".join(sorted(set(crowded))[:20])
 
 
-def test_experiments_extend_one_level_deep_and_name_their_parents():
-    """An experiment extends at most one level of experiments; those extend none that set keys."""
+def test_experiments_extend_one_level_deep():
+    """An experiment that sets keys extends at most one that does, which extends none that does: no
+    chain of three experiments sets keys. (One that only chooses the algorithm and model on top of
+    another, as qmix_gru_paper_optimized on paper_optimized, adds no level.)"""
     def parents(name: str) -> list[str]:
-        defaults = yaml.safe_load((CONF / "experiment" / f"{name}.yaml").read_text()).get("defaults", [])
+        defaults = (yaml.safe_load((CONF / "experiment" / f"{name}.yaml").read_text()) or {}).get("defaults", [])
         return [entry for entry in defaults if isinstance(entry, str) and entry != "_self_"]
 
-    def sets_keys(name: str) -> bool:
-        return any(key != "defaults" for key in yaml.safe_load((CONF / "experiment" / f"{name}.yaml").read_text()) or {})
+    def levels(name: str) -> int:
+        assert name in EXPERIMENTS, f"an experiment extends {name}, which is not an experiment"
+        return bool(own_keys(CONF / "experiment" / f"{name}.yaml")) + max(map(levels, parents(name)), default=0)
 
-    for name in EXPERIMENTS:
-        for parent in parents(name):
-            assert parent in EXPERIMENTS, f"experiment {name} extends {parent}, which is not an experiment"
-            assert not [p for p in parents(parent) if sets_keys(p)], \
-                f"experiment {name} extends {parent}, which extends {parents(parent)}: more than one level"
+    assert {name: levels(name) for name in EXPERIMENTS if levels(name) > 2} == {}
+    assert levels("qmix_gru_fast_4x32_eps50k") == levels("paper_optimized") == 2  # the deepest ones
 
 
 # ---------------------------------------------------------------------------------------------- experiments
