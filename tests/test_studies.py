@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 from hydra import compose, initialize_config_module
+from hydra.types import RunMode
 from machine_paths import MACHINE_PATH
 from omegaconf import OmegaConf
 
@@ -176,8 +177,9 @@ def test_study_protocols_set_the_episode_length_and_the_budget():
 @pytest.mark.parametrize("study", ["continuous", "mpe", "paper"])
 def test_every_grid_entry_of_a_study_composes_and_the_study_is_a_multirun(study):
     config = compose_config(f"study={study}", "run_dir=unused", hydra_config=True)
-    assert config.hydra.mode == "MULTIRUN"
-    assert config.hydra.sweep.subdir == "${hydra:runtime.choices.experiment}/${env.name}/seed_${seed}"
+    assert config.hydra.mode == RunMode.MULTIRUN
+    sweep = OmegaConf.to_container(config.hydra.sweep)  # unresolved: the job's choices exist only in the app
+    assert sweep["subdir"] == "${hydra:runtime.choices.experiment}/${env.name}/seed_${seed}"
     for experiment in str(config.hydra.sweeper.params.experiment).split(","):
         for env in str(config.hydra.sweeper.params.env).split(","):
             assert settings(f"study={study}", f"experiment={experiment}", f"env={env}").algo.name == experiment.split("_")[0]
