@@ -51,6 +51,8 @@ def restore_run(checkpoint: str | Path, num_envs: int, device: str | None = None
 
     payload = load_checkpoint(checkpoint)
     saved = payload["config"]
+    if isinstance(saved.get("study"), dict) and "variant" in saved["study"]:  # saved before issue 28: the experiment now
+        saved = {**saved, "study": {key: value for key, value in saved["study"].items() if key != "variant"}}
     try:
         schema = OmegaConf.structured(TrainConfig)
         schema.algo = OmegaConf.structured(algo_schema_for(saved["algo"]["name"]))
