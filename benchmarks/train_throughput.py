@@ -52,8 +52,10 @@ PAPER_RATIO_GRU = {
         "env.overrides.max_steps=100", "algo.window_starts=episode"],
     "experiment=paper_default (100-step episodes)": ["model=gru", "experiment=paper_default", "env.overrides.max_steps=100"],
 }
-# The setting of the tiny-2ag run in benchmarks/README.md (experiment=qmix_gru_fast).
-FAST_GRU = {"qmix_gru_fast: 128 x 100-step windows per 640 frames": ["experiment=qmix_gru_fast"]}
+# The setting of the tiny-2ag run in benchmarks/README.md (experiment=qmix_gru_fast before issue 28, which
+# since also turns on the action mask, the concatenated-observation state and episode-aligned windows).
+FAST_GRU = {"qmix_gru_fast: 128 x 100-step windows per 640 frames": [
+    "experiment=qmix_gru_fast", "env.action_mask=false", "env.state=native", "algo.window_starts=anywhere"]}
 OFF_POLICY = ("qmix", "vdn", "iql", "masac")
 
 
