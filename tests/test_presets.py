@@ -16,7 +16,7 @@ from hydra.core.global_hydra import GlobalHydra
 from hydra.types import RunMode
 from omegaconf import OmegaConf
 
-from warehouse_marl.reporting.runs import _experiment
+from warehouse_marl.reporting.runs import recorded_experiment
 from warehouse_marl.training import TrainConfig, register_schemas, to_settings
 
 register_schemas()
@@ -109,7 +109,7 @@ def test_every_committed_run_recomposes_from_its_overrides_to_the_settings_it_sa
                 where = run_dir.relative_to(RESULTS)
                 recorded = dict(RENAMED_KEYS.get((key, value), (key, value)) if isinstance(value, (bool, str))
                                 else (key, value) for key, value in flat(saved).items())
-                reported = _experiment(OmegaConf.create(saved))
+                reported = recorded_experiment(OmegaConf.create(saved))
                 if reported not in (experiment, None if experiment == "default" else experiment):
                     problems.append(f"{where}: the report reads experiment {reported!r}, recomposed {experiment!r}")
                 for key in sorted(set(composed) | set(recorded)):

@@ -196,7 +196,7 @@ def load_run(path: Path) -> Run:
         episode_length=episode_length(config),
         algo=_required(config, "algo.name"),
         model=str(OmegaConf.select(config, "model.name", default=None) or "mlp"),
-        experiment=_experiment(config),
+        experiment=recorded_experiment(config),
         seed=int(_required(config, "seed")),
         total_frames=None if total_frames is None else int(total_frames),
         final_return=evals[final_frames][0],
@@ -224,7 +224,7 @@ def episode_length(config: DictConfig) -> int | None:
     return int(value) if value else default
 
 
-def _experiment(config: DictConfig) -> str | None:
+def recorded_experiment(config: DictConfig) -> str | None:
     """The run's experiment: the config's ``experiment`` key, or for a study run made before issue 28
     its grid entry ``study.variant``. None where the config records neither."""
     value = OmegaConf.select(config, "study.variant", default=None) or OmegaConf.select(config, "experiment", default=None)
