@@ -11,8 +11,8 @@ used; what comes from us is
 - ``warehouse_marl.modules.MonotonicMixer``: QMIX's mixer with 2-layer hypernetworks (TorchRL's
   ``QMixer`` has 1-layer ones), a TorchRL ``Mixer``, so ``QMixerLoss`` takes it as it is.
 
-Everything else is TorchRL: ``QValueModule``, ``EGreedyModule``, ``QMixerLoss``, ``HardUpdate``,
-the replay buffer and the ``Collector``.
+Everything else is TorchRL: ``QValueModule`` and ``EGreedyModule`` (both choosing among the actions
+the env's action mask allows), ``QMixerLoss``, ``HardUpdate``, the replay buffer and the ``Collector``.
 
     python examples/qmix_rware.py                       # the corridor warehouse, 300k frames (~2-4 min)
     python examples/qmix_rware.py --frames 600000 --seed 1
@@ -63,10 +63,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 
 def make_env(args: argparse.Namespace, num_envs: int, seed: int) -> RwareEnv:
-    """B warehouses; ``include_state`` (the default) adds the global ``"state"`` grid for the mixer."""
+    """B warehouses with the action mask on (a toggle only where it picks up or puts down a shelf, a forward
+    move only where one is possible); ``include_state`` (the default) adds the ``"state"`` grid for the mixer."""
     task = {"task": "tiny-2ag", "layout": CORRIDOR, "request_queue_size": 2} if args.task == "corridor" else \
         {"task": args.task}
-    return RwareEnv(**task, num_envs=num_envs, seed=seed, max_steps=args.max_steps)
+    return RwareEnv(**task, num_envs=num_envs, seed=seed, max_steps=args.max_steps, action_mask=True)
 
 
 def with_team_reward(batch: TensorDictBase) -> TensorDictBase:
@@ -95,15 +96,17 @@ def main(argv: Sequence[str] | None = None) -> dict[str, float]:
     print(f"{env} | {info.n_agents} agents, observation {info.obs_shape}, state {info.state_shape}")
 
     # 2. The agents' Q-network, shared by the agents: observation [B, n, 71] -> Q-values [B, n, 5];
-    #    QValueModule takes the greedy action [B, n] and its value [B, n, 1] ("chosen_action_value").
+    #    QValueModule takes the greedy allowed action [B, n] and its value [B, n, 1] ("chosen_action_value").
     q_network = TensorDictSequential(
         TensorDictModule(make_agent_network(info.obs_shape, info.n_actions, info.n_agents),
                          in_keys=[keys.observation], out_keys=[keys.action_value]),
-        QValueModule(action_space="categorical", action_value_key=keys.action_value,
+        QValueModule(action_space="categorical", action_value_key=keys.action_value, action_mask_key=keys.action_mask,
                      out_keys=[keys.action, keys.action_value, keys.chosen_action_value]))
-    #    ε-greedy on top for collection; ε falls linearly with the frames it is stepped by.
+    #    ε-greedy on top for collection (random actions among the allowed ones); ε falls linearly with the
+    #    frames it is stepped by.
     exploration = EGreedyModule(env.full_action_spec[keys.action], eps_init=1.0, eps_end=0.05,
-                                annealing_num_steps=args.eps_anneal_frames, action_key=keys.action)
+                                annealing_num_steps=args.eps_anneal_frames, action_key=keys.action,
+                                action_mask_key=keys.action_mask)
 
     # 3. The mixer: the agents' chosen values [B, n, 1] and the state [B, 6, H, W] -> Q_tot [B, 1], monotonic
     #    in every agent's value (hypernetworks of the state give it non-negative weights).
