@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import math
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 import torch
+from in_process import train
 from tensordict import TensorDict
 from torchrl.envs.utils import check_env_specs
 
@@ -508,16 +505,11 @@ def test_cuda_matches_cpu():
 
 def test_training_cli_runs(tmp_path):
     run_dir = tmp_path / "run"
-    result = subprocess.run([sys.executable, "-m", "warehouse_marl.train", "env=continuous_warehouse", "algo=ippo",
-                             "train.total_frames=640", "train.log_interval=320", "train.eval_interval=640",
-                             "train.eval_episodes=2", "train.checkpoint_interval=640", "train.progress_bar=false",
-                             "algo.num_envs=4", "algo.frames_per_batch=320", "algo.minibatch_size=160",
-                             f"hydra.run.dir={run_dir}"],
-                            cwd=tmp_path, capture_output=True, text=True, timeout=600,
-                            env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert (Path(run_dir) / "eval_episode.gif").is_file() and (Path(run_dir) / "metrics.csv").is_file()
-    header = (Path(run_dir) / "metrics.csv").read_text().splitlines()[0]
+    train("env=continuous_warehouse", "algo=ippo", "train.total_frames=640", "train.log_interval=320",
+          "train.eval_interval=640", "train.eval_episodes=2", "train.checkpoint_interval=640", "train.progress_bar=false",
+          "algo.num_envs=4", "algo.frames_per_batch=320", "algo.minibatch_size=160", run_dir=run_dir)
+    assert (run_dir / "eval_episode.gif").is_file() and (run_dir / "metrics.csv").is_file()
+    header = (run_dir / "metrics.csv").read_text().splitlines()[0]
     assert "eval/deliveries" in header and "eval/collisions" in header
 
 
