@@ -12,20 +12,18 @@ Elsewhere they skip, except the ones that check the project works without mlagen
 from __future__ import annotations
 
 import csv
-import os
 import struct
 import subprocess
 import sys
 import uuid
-from pathlib import Path
 
 import pytest
 import torch
+from in_process import train
 from tensordict import TensorDict
 
 from warehouse_marl.envs.unity.family import UnitySettings
-
-MOCK = Path(__file__).with_name("unity_mock.py")
+from warehouse_marl.evaluate import evaluate_checkpoint
 
 
 def mlagents_or_skip():
@@ -260,26 +258,19 @@ def test_bad_actions_and_arguments_name_the_problem(unity):
             env._step(TensorDict({("agents", "action"): torch.zeros(2, 2, dtype=torch.long)}, batch_size=[2]))
 
 
-def run_app(*arguments: str, cwd: Path, scene: str = "{}") -> subprocess.CompletedProcess:
-    result = subprocess.run([sys.executable, str(MOCK), *arguments], cwd=cwd, capture_output=True, text=True,
-                            timeout=600, env={**os.environ, "PYTHONWARNINGS": "ignore", "UNITY_MOCK_SCENE": scene})
-    if result.returncode != 0:
-        raise AssertionError(f"{arguments[0]} failed ({result.returncode}):\n{result.stderr[-3000:]}")
-    return result
-
-
 @pytest.mark.unity
 @pytest.mark.parametrize("algo, masked", [("qmix", True), pytest.param("ippo", False, marks=pytest.mark.slow)])
-def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path):
+def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # where the app ran
     run_dir = tmp_path / algo
-    scene = '{"mask_pickup": true, "record_stats": true}' if masked else "{}"
+    scene = {"mask_pickup": True, "record_stats": True} if masked else {}
     # the quick experiment, on 4 copies with 40-decision episodes to keep it to seconds
-    run_app("train", "env=unity_warehouse", "env.file_name=mock-build", "env.max_steps=40", f"algo={algo}",
-            f"env.action_mask={str(masked).lower()}", f"env.stats={'[deliveries]' if masked else '[]'}",
-            "experiment=quick", "algo.num_envs=4", "algo.frames_per_batch=160", "train.total_frames=640",
-            "train.log_interval=320", "train.eval_interval=320", "train.eval_episodes=2",
-            "train.checkpoint_interval=640", "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path,
-            scene=scene)
+    with unity(**scene):
+        train("env=unity_warehouse", "env.file_name=mock-build", "env.max_steps=40", f"algo={algo}",
+              f"env.action_mask={str(masked).lower()}", f"env.stats={'[deliveries]' if masked else '[]'}",
+              "experiment=quick", "algo.num_envs=4", "algo.frames_per_batch=160", "train.total_frames=640",
+              "train.log_interval=320", "train.eval_interval=320", "train.eval_episodes=2",
+              "train.checkpoint_interval=640", "train.progress_bar=false", run_dir=run_dir)
     with open(run_dir / "metrics.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     assert float(rows[-1]["frames"]) >= 640
@@ -291,20 +282,22 @@ def test_the_training_cli_runs_on_unity(unity, algo, masked, tmp_path):
         logged = [float(row["eval/deliveries"]) for row in rows if row.get("eval/deliveries")]
         assert logged and all(0 <= value <= 120 for value in logged)
     assert (run_dir / "checkpoints" / "last.pt").is_file()
-    result = run_app("evaluate", f"checkpoint={run_dir}", "episodes=2", "gif=none", cwd=tmp_path, scene=scene)
-    (line,) = [line for line in result.stdout.splitlines() if line.startswith("eval/team_return=")]
-    assert 60 - 1e-3 <= float(line.split()[0].split("=")[1]) <= 120 + 1e-3
+    with unity(**scene):  # the evaluation app over a fresh copy of the scene
+        results = evaluate_checkpoint(run_dir, episodes=2, gif="none")
+    assert 60 - 1e-3 <= results["eval/team_return"] <= 120 + 1e-3
 
 
 @pytest.mark.unity
 @pytest.mark.slow
-def test_the_training_cli_runs_on_the_editor(unity, tmp_path):
+def test_the_training_cli_runs_on_the_editor(unity, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     run_dir = tmp_path / "editor"
     # env.file_name=null: one copy on the Editor's port, shared by training and evaluation
-    run_app("train", "env=unity_warehouse", "env.max_steps=40", "algo=qmix", "experiment=quick", "algo.num_envs=1",
-            "algo.frames_per_batch=80", "algo.batch_size=32", "train.total_frames=240", "train.log_interval=80",
-            "train.eval_interval=80", "train.eval_episodes=1", "train.checkpoint_interval=240",
-            "train.progress_bar=false", f"hydra.run.dir={run_dir}", cwd=tmp_path)
+    with unity():
+        train("env=unity_warehouse", "env.max_steps=40", "algo=qmix", "experiment=quick", "algo.num_envs=1",
+              "algo.frames_per_batch=80", "algo.batch_size=32", "train.total_frames=240", "train.log_interval=80",
+              "train.eval_interval=80", "train.eval_episodes=1", "train.checkpoint_interval=240",
+              "train.progress_bar=false", run_dir=run_dir)
     with open(run_dir / "metrics.csv", newline="") as handle:
         evaluations = [float(row["eval/team_return"]) for row in csv.DictReader(handle) if row.get("eval/team_return")]
     assert len(evaluations) == 3 and all(60 - 1e-3 <= value <= 120 + 1e-3 for value in evaluations)
