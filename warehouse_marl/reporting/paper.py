@@ -24,7 +24,7 @@ class PaperFigure:
     note: str = ""
     # Experiments whose runs this figure does not describe, as run labels name them (the paper's QMIX
     # figures are its "optimized" settings; its default ones, paper_default, have no published number).
-    not_for_experiments: tuple[str, ...] = ()
+    not_for_presets: tuple[str, ...] = ()
 
     def describe(self) -> str:
         """E.g. ``"3.25 (20M steps)"``."""
@@ -37,9 +37,9 @@ class PaperFigure:
 _NOT_THE_DEFAULT_SCHEDULE = ("paper_default",)
 
 PAPER_FIGURES = (
-    PaperFigure("tiny-2ag", 100, "qmix", 3.25, steps=20_000_000, not_for_experiments=_NOT_THE_DEFAULT_SCHEDULE),
-    PaperFigure("small-4ag", 100, "qmix", 2.10, steps=30_000_000, not_for_experiments=_NOT_THE_DEFAULT_SCHEDULE),
-    PaperFigure("medium-6ag", 100, "qmix", 1.45, steps=40_000_000, not_for_experiments=_NOT_THE_DEFAULT_SCHEDULE),
+    PaperFigure("tiny-2ag", 100, "qmix", 3.25, steps=20_000_000, not_for_presets=_NOT_THE_DEFAULT_SCHEDULE),
+    PaperFigure("small-4ag", 100, "qmix", 2.10, steps=30_000_000, not_for_presets=_NOT_THE_DEFAULT_SCHEDULE),
+    PaperFigure("medium-6ag", 100, "qmix", 1.45, steps=40_000_000, not_for_presets=_NOT_THE_DEFAULT_SCHEDULE),
     PaperFigure("tiny-2ag", 100, "ippo", 0.13, steps=20_000_000, note="vanilla"),
     PaperFigure("tiny-2ag", 100, "random", 0.05),
     PaperFigure("small-4ag", 100, "random", 0.02),
@@ -51,7 +51,7 @@ def paper_figure(task: str, episode_length: int | None, algo: str, experiment: s
     it: :func:`~warehouse_marl.reporting.runs.experiment_label`), or None."""
     for figure in PAPER_FIGURES:
         if (figure.task, figure.episode_length, figure.algo) == (task, episode_length, algo):
-            return None if experiment in figure.not_for_experiments else figure
+            return None if experiment in figure.not_for_presets else figure
     return None
 
 
