@@ -20,7 +20,7 @@ device: cpu
 # false | true (continue checkpoints/last.pt) | a run dir or .pt path | auto (what studies use: skip a
 # finished run, resume an interrupted one, start a new one)
 resume: false
-run_dir: ${hydra:runtime.output_dir}
+run_dir: ${output_dir:}
 # torch threads per run: the cores this process may use, shared among the jobs the Hydra launcher
 # runs at once (joblib n_jobs, submitit cpus_per_task, ray num_cpus); null: torch's default.
 threads: ${threads_per_job:}

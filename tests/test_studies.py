@@ -212,13 +212,27 @@ def test_the_continuous_study_grid():
     assert str(config.hydra.sweeper.params.env) == "continuous_warehouse"
 
 
-def test_study_cli_rejects_an_unknown_study_and_names_the_valid_ones(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "warehouse_marl.studies", "papr"], cwd=tmp_path,
-                            capture_output=True, text=True, timeout=120)
-    assert result.returncode != 0 and "unknown study 'papr'; valid choices: ['continuous', 'mpe', 'paper']" in result.stderr
+def test_study_cli_rejects_an_unknown_study_and_names_the_valid_ones():
+    from warehouse_marl.studies import main
+
+    with pytest.raises(SystemExit, match=r"unknown study 'papr'; valid choices: \['continuous', 'mpe', 'paper'\]"):
+        main(["papr"])
+    for own in ("study=mpe", "-m"):
+        with pytest.raises(SystemExit, match="is set by the study itself"):
+            main(["paper", own])
+
+
+def test_study_cli_runs_the_training_app_with_the_study_as_its_config(capsys):
+    from warehouse_marl.studies import main, study_command
+
+    command = study_command("paper", ["study.frames=640", "hydra/launcher=joblib"])
+    assert command[1:] == ["-m", "warehouse_marl.train", "study=paper", "study.frames=640", "hydra/launcher=joblib"]
+    main(["list"])
+    assert capsys.readouterr().out.split() == study_names()
 
 
 # ---------------------------------------------------------------------------------------------- real sweeps
+@pytest.mark.learning
 def test_study_through_joblib_runs_in_parallel_and_a_rerun_skips_finished_runs(tmp_path):
     first = run_cli("warehouse_marl.studies", "paper", *TINY_STUDY, "hydra/launcher=joblib_pool", cwd=tmp_path)
     sweep = tmp_path / "studies" / "paper" / "paper_protocol_640_frames"
@@ -242,6 +256,7 @@ def test_study_through_joblib_runs_in_parallel_and_a_rerun_skips_finished_runs(t
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 def test_study_rerun_with_a_larger_budget_resumes_from_the_checkpoint(tmp_path):
     sweep = tmp_path / "sweep"
     run_cli("warehouse_marl.studies", "paper", *TINY_STUDY, f"hydra.sweep.dir={sweep}", cwd=tmp_path)
@@ -257,6 +272,7 @@ def test_study_rerun_with_a_larger_budget_resumes_from_the_checkpoint(tmp_path):
     assert rows[1:1 + len(kept)] == kept
 
 
+@pytest.mark.learning
 def test_submitit_local_sweep_runs_each_job_in_its_own_process(tmp_path):
     sweep = tmp_path / "sweep"
     run_cli("warehouse_marl.train", "-m", "algo=random", "env=easy_corridor", "experiment=quick", "seed=0,1",
@@ -271,6 +287,7 @@ def test_submitit_local_sweep_runs_each_job_in_its_own_process(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.learning
 def test_ray_sweep_on_a_local_ray_instance(tmp_path):
     pytest.importorskip("hydra_plugins.hydra_ray_launcher", reason="the ray extra is not installed")
     sweep = tmp_path / "sweep"
@@ -313,6 +330,31 @@ def test_export_copies_only_small_machine_independent_files(tmp_path):
     (run_dir / "config.yaml").write_text(f"seed: 0\nrun_dir: {run_dir}\n")
     with pytest.raises(ValueError, match="names an absolute path"):
         export_study(tmp_path / "sweep", tmp_path / "other", finished_only=False)
+
+
+def test_export_takes_finished_runs_only_and_never_replaces_a_file(tmp_path, monkeypatch, capsys):
+    from warehouse_marl.studies import main
+
+    config = ("env: {name: tiny_2ag, family: rware, task: tiny-2ag}\nalgo: {name: random}\nseed: 0\n"
+              "train: {total_frames: 640}\nrun_dir: .\n")
+    for name, last_frames in (("finished", 640), ("interrupted", 320)):
+        run_dir = tmp_path / "sweep" / name / "tiny_2ag" / "seed_0"
+        (run_dir / "checkpoints").mkdir(parents=True)
+        (run_dir / "config.yaml").write_text(config)
+        (run_dir / "metrics.csv").write_text(f"frames,eval/team_return\n160,0.25\n{last_frames},0.5\n")
+        (run_dir / "checkpoints" / "last.pt").write_bytes(b"weights")
+    monkeypatch.chdir(tmp_path)
+    main(["export", "sweep", "results"])
+    assert "copied 2 files into results" in capsys.readouterr().out
+    assert sorted(str(p.relative_to(tmp_path / "results")) for p in (tmp_path / "results").rglob("*.*")) == [
+        "finished/tiny_2ag/seed_0/config.yaml", "finished/tiny_2ag/seed_0/metrics.csv"]
+    main(["export", "sweep", "results", "--all"])  # the same files again: nothing to refuse
+    assert (tmp_path / "results" / "interrupted" / "tiny_2ag" / "seed_0" / "metrics.csv").is_file()
+    (tmp_path / "sweep" / "finished" / "tiny_2ag" / "seed_0" / "metrics.csv").write_text("frames,eval/team_return\n640,0.75\n")
+    with pytest.raises(SystemExit, match="exists with other content; it is left untouched"):
+        main(["export", "sweep", "results"])
+    with pytest.raises(SystemExit, match="no such directory"):
+        main(["export", "nowhere", "results"])
 
 
 def test_committed_results_name_no_path_of_the_machine_that_made_them():

@@ -1,12 +1,21 @@
-"""Run the training app (``python -m warehouse_marl.train``) as a user does, in a subprocess, for the
-tests that drive it end to end (imported as a plain module, as ``machine_paths`` is)."""
+"""Run the training app for the tests that drive it end to end (imported as a plain module, as
+``machine_paths`` is): :func:`train_in_process` (what the app does for one run, in this process: the
+tests' default) and :func:`train` (``python -m warehouse_marl.train`` in a subprocess, as a user runs
+it: for the entry point and for a process killed mid-run)."""
 
 from __future__ import annotations
 
 import os
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
+
+from hydra import compose, initialize_config_module
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from warehouse_marl.train import CONFIG_MODULE, check_overrides, train_from_config
 
 # A guard against a hung run, not a speed check (benchmarks/ measure speed): the longest runs here
 # take minutes on an idle 2-core machine and several times that on a busy one (a 4.5-min MASAC test
@@ -14,9 +23,48 @@ from pathlib import Path
 TRAINING_TIMEOUT_S = 1800
 
 
+def compose_app_config(*overrides: str):
+    """The config the training app composes for ``overrides``, as its job sees it: the ``hydra`` node
+    removed, and Hydra's runtime (group choices, launcher) set for the resolvers, as in a Hydra job.
+
+    Returns ``(cfg, hydra_cfg)``; pass ``hydra_cfg`` to :func:`hydra_runtime` while ``cfg`` is resolved.
+    """
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        full = compose(config_name="config", overrides=list(overrides), return_hydra_config=True)
+    cfg = full.copy()
+    with open_dict(cfg):
+        del cfg["hydra"]
+    return cfg, full
+
+
+@contextmanager
+def hydra_runtime(full_config):
+    """``with hydra_runtime(full_config):`` Hydra's runtime config is set, as inside a job; unset after."""
+    HydraConfig.instance().set_config(full_config)
+    try:
+        yield
+    finally:
+        HydraConfig.instance().cfg = None
+
+
+def train_in_process(*overrides: str, run_dir: Path) -> dict[str, float]:
+    """Train one run with Hydra ``overrides`` in ``run_dir``, in this process, as the app's job does:
+    the overrides checked (:func:`~warehouse_marl.train.check_overrides`), the config composed, then
+    :func:`~warehouse_marl.train.train_from_config`. Returns the final greedy evaluation.
+
+    A bad override or value raises SystemExit with the app's message. Unlike the app, nothing of
+    Hydra's own is written (``.hydra/``, the job log) and the working directory is the caller's.
+    """
+    arguments = [*overrides, f"run_dir={run_dir}"]
+    check_overrides(arguments)
+    cfg, full = compose_app_config(*arguments)
+    with hydra_runtime(full):
+        return train_from_config(cfg)
+
+
 def train(*overrides: str, cwd: Path, check: bool = True) -> subprocess.CompletedProcess:
-    """Run ``warehouse_marl.train`` with Hydra ``overrides`` in ``cwd``; with ``check``, a non-zero exit
-    fails the calling test with the end of stderr."""
+    """Run ``warehouse_marl.train`` with Hydra ``overrides`` in ``cwd`` in a subprocess; with ``check``, a
+    non-zero exit fails the calling test with the end of stderr."""
     result = subprocess.run([sys.executable, "-m", "warehouse_marl.train", *overrides], cwd=cwd, capture_output=True,
                             text=True, timeout=TRAINING_TIMEOUT_S, env={**os.environ, "PYTHONWARNINGS": "ignore"})
     if check and result.returncode != 0:

@@ -10,11 +10,12 @@ Keys: checkpoint (a .pt file or a run directory, required), episodes (default 32
 
 from __future__ import annotations
 
-import difflib
 import sys
 from pathlib import Path
 
 from omegaconf import OmegaConf
+
+from warehouse_marl.training.config import closest_hint
 
 VALID_KEYS = ("checkpoint", "episodes", "gif", "device", "seed")
 
@@ -26,9 +27,7 @@ def parse_arguments(arguments: list[str]) -> dict[str, str]:
         if not sep:
             raise ValueError(f"expected key=value arguments, got {argument!r}; valid keys: {list(VALID_KEYS)}")
         if key not in VALID_KEYS:
-            close = difflib.get_close_matches(key, VALID_KEYS, n=1)
-            hint = f" Did you mean '{close[0]}'?" if close else ""
-            raise ValueError(f"unknown key {key!r}.{hint} Valid keys: {list(VALID_KEYS)}")
+            raise ValueError(f"unknown key {key!r}.{closest_hint(key, VALID_KEYS)} Valid keys: {list(VALID_KEYS)}")
         values[key] = value
     if "checkpoint" not in values:
         raise ValueError("checkpoint=PATH is required (a .pt file or a run directory)")

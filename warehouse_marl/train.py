@@ -3,60 +3,48 @@
     warehouse-marl-train                                   # IPPO on tiny-2ag, the default run
     warehouse-marl-train algo=qmix experiment=paper_default
     warehouse-marl-train -m algo=qmix,ippo seed=0,1,2      # a sweep
+    warehouse-marl-train -m algo=qmix,ippo seed=0,1,2 --cfg job   # what its first job would run
     warehouse-marl-train hydra.run.dir=outputs/my_run resume=true   # continue a killed run
+    warehouse-marl-train study=paper                       # a study (conf/study/: hydra.mode MULTIRUN)
+
+Every Hydra flag works (``--cfg job|hydra|all``, ``--info``, ``--resolve``, ``--help``), also with a
+sweep: Hydra shows one config, so the app shows that of the sweep's first job. A sweep job's
+directory is named in ``conf/config.yaml`` (``hydra.sweep.subdir``: job number and overrides).
 """
 
 from __future__ import annotations
 
-import difflib
-import hashlib
-import re
+import math
 import sys
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from warehouse_marl.studies import prepare_run_dir, register_resolvers
-from warehouse_marl.training.config import register_schemas, to_settings
+from warehouse_marl.training.config import closest_hint, register_schemas, to_settings
 
 CONFIG_MODULE = "warehouse_marl.conf"
-MAX_JOB_DIR = 120
+CONFIG_PATH = f"pkg://{CONFIG_MODULE}"
+INSPECTION_FLAGS = ("cfg", "info", "help", "hydra_help")  # Hydra's flags that show, and run nothing
 
-
-def job_dir_name(job_number, overrides) -> str:
-    """A sweep job's directory: ``<job number>_<its overrides>``, safe as one path component.
-
-    The job number makes it unique within the sweep; the overrides make it readable. Characters
-    other than letters, digits and ``._=,+-`` become ``_``; a long name is cut and ends with a hash
-    of the full one, so it stays unique and the same on a rerun.
-    """
-    text = str(overrides or "")
-    safe = re.sub(r"[^A-Za-z0-9._=,+\-]", "_", text)
-    if len(safe) > MAX_JOB_DIR:
-        safe = safe[:MAX_JOB_DIR - 9] + "-" + hashlib.sha1(text.encode()).hexdigest()[:8]
-    return f"{job_number}_{safe}" if safe else str(job_number)
-
-
-if not OmegaConf.has_resolver("job_dir"):
-    OmegaConf.register_new_resolver("job_dir", job_dir_name)
-register_resolvers()
 register_schemas()
 
 
-@hydra.main(version_base="1.3", config_path=f"pkg://{CONFIG_MODULE}", config_name="config")
-def run(cfg: DictConfig) -> float:
-    from pathlib import Path
+def train_from_config(cfg: DictConfig) -> dict[str, float]:
+    """Train the run that the composed config ``cfg`` describes, as the app does; print its summary.
 
+    Returns the final greedy evaluation (``{"eval/team_return": ..., ...}``); for a run that
+    ``resume=auto`` finds finished, only its ``eval/team_return`` (read from ``metrics.csv``), without
+    training. A bad value or an unusable run directory raises SystemExit with the reason.
+    """
     from warehouse_marl.training import CheckpointError, Trainer
+    from warehouse_marl.training.resume import resolve_auto_resume
 
     try:
         settings = to_settings(cfg)
-        if settings.resume == "auto":
-            state, final = prepare_run_dir(Path(settings.run_dir), settings.train.total_frames)
-            if state == "finished":
-                print(f"{settings.run_dir}: finished earlier (greedy team return {final:.2f}); skipped")
-                return final
-            settings.resume = state == "resume"
+        finished = resolve_auto_resume(settings)
+        if finished is not None:
+            print(f"{settings.run_dir}: finished earlier (greedy team return {finished:.2f}); skipped")
+            return {"eval/team_return": finished}
         trainer = Trainer(settings)
     except (ValueError, CheckpointError) as error:
         raise SystemExit(f"warehouse-marl-train: {error}") from None
@@ -67,36 +55,54 @@ def run(cfg: DictConfig) -> float:
     print(f"{settings.algo.name} on {trainer.family.describe()}: greedy team return {final['eval/team_return']:.2f} "
           f"(mean per agent {final['eval/agent_return']:.2f}{stats}) after {trainer.frames:,} frames in "
           f"{trainer.wall_time / 60:.1f} min; run directory {settings.run_dir}")
-    return final["eval/team_return"]
+    return final
+
+
+@hydra.main(version_base="1.3", config_path=CONFIG_PATH, config_name="config")
+def run(cfg: DictConfig) -> float:
+    """The Hydra task: one run. Returns its final greedy team return (a sweeper's objective)."""
+    return train_from_config(cfg)["eval/team_return"]
 
 
 def check_overrides(arguments: list[str]) -> None:
     """Compose the config with the command line's overrides and explain a mistyped key.
 
     Hydra's own message for an unknown key does not list the valid ones; this does, with the
-    closest match. Sweeps (``a=1,2``) are checked value by value.
+    closest match. Sweeps (``a=1,2``) are checked value by value. Raises SystemExit with the message.
     """
     from hydra import compose, initialize_config_module
+    from hydra.errors import ConfigCompositionException
+
+    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
+        for variant in _sweep_variants(arguments):
+            try:
+                compose(config_name="config", overrides=variant)
+            except ConfigCompositionException as error:
+                raise SystemExit(f"warehouse-marl-train: {_explain(error, variant, compose)}") from None
+
+
+def _parsed_overrides(arguments: list[str]) -> list:
+    """The overrides among ``arguments`` that configure the run (Hydra's own ``hydra.*`` ones left out)."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import ConfigCompositionException, HydraException
+    from hydra.errors import HydraException
 
     overrides = [a for a in arguments if "=" in a and not a.startswith("-") and not a.lstrip("+~").startswith("hydra")]
     try:
-        parsed = OverridesParser.create().parse_overrides(overrides)
+        return OverridesParser.create().parse_overrides(overrides)
     except HydraException as error:
         raise SystemExit(f"warehouse-marl-train: cannot parse the overrides: {error}") from None
+
+
+def _sweep_variants(arguments: list[str]) -> list[list[str]]:
+    """The sweep's first job (each sweep at its first value), then one variant per other swept value."""
+    parsed = _parsed_overrides(arguments)
     first = [_first_value(o) for o in parsed]
     variants = [first]
     for index, override in enumerate(parsed):
         if override.is_sweep_override():
             for value in list(override.sweep_string_iterator())[1:]:
                 variants.append(first[:index] + [f"{override.get_key_element()}={value}"] + first[index + 1:])
-    with initialize_config_module(config_module=CONFIG_MODULE, version_base="1.3"):
-        for variant in variants:
-            try:
-                compose(config_name="config", overrides=variant)
-            except ConfigCompositionException as error:
-                raise SystemExit(f"warehouse-marl-train: {_explain(error, variant, compose)}") from None
+    return variants
 
 
 def _first_value(override) -> str:
@@ -124,36 +130,48 @@ def _explain(error: Exception, overrides: list[str], compose) -> str:
         node, depth = node[parts[depth]], depth + 1
     parent, leaf = ".".join(parts[:depth]), parts[depth]
     valid = sorted(node.keys()) if isinstance(node, DictConfig) else []
-    close = difflib.get_close_matches(leaf, valid, n=1)
-    hint = f" Did you mean '{parent + '.' if parent else ''}{close[0]}'?" if close else ""
+    hint = closest_hint(leaf, valid, prefix=f"{parent}." if parent else "")
     return f"unknown config key '{key}'.{hint} Valid keys of '{parent or '<root>'}': {valid}"
 
 
-def name_sweep_jobs_by_swept_keys(arguments: list[str]) -> list[str]:
-    """Add an override so that a sweep job's directory names only the keys the sweep varies.
+def inspect_first_job(arguments: list[str]) -> bool:
+    """Show what Hydra's inspection flags show for a sweep's first job; False when ``arguments`` are
+    no inspection of a sweep (the app then runs them as they are).
 
-    Hydra's ``override_dirname`` lists every command-line override; the fixed ones (budgets,
-    paths) are the same for every job and only make the names long. The job number in the
-    directory name keeps jobs unique either way.
+    Hydra 1.3 refuses ``--cfg`` and ``--info`` beside ``--multirun`` ("Only one of --run, --multirun,
+    --cfg, --info ... can be specified") and cannot compose a sweep (``seed=0,1``) without it, so a
+    sweep could not be inspected before it is sent to a cluster. Hydra shows one config at a time:
+    this runs Hydra's own flag on the sweep's first job (each swept key at its first value), through
+    Hydra's argument parser and runner (``hydra._internal.utils``: there is no public API that takes
+    arguments other than ``sys.argv``; tests/test_training_cli.py runs every flag through it).
     """
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
+    from hydra._internal.utils import _run_hydra, get_args_parser
 
-    if not any(a in ("-m", "--multirun") for a in arguments) or any("override_dirname" in a for a in arguments):
-        return arguments
-    overrides = [a for a in arguments if "=" in a and not a.startswith("-") and not a.lstrip("+~").startswith("hydra")]
-    try:
-        parsed = OverridesParser.create().parse_overrides(overrides)
-    except HydraException:
-        return arguments  # check_overrides reports it
-    fixed = sorted({o.get_key_element().lstrip("+~") for o in parsed if not o.is_sweep_override()} | {"resume"})
-    return [*arguments, f"hydra.job.config.override_dirname.exclude_keys=[{','.join(fixed)}]"]
+    parser = get_args_parser()
+    args = parser.parse_args(arguments)
+    inspecting = any(getattr(args, flag) for flag in INSPECTION_FLAGS) or args.info is not None
+    sweeps = [o for o in _parsed_overrides(args.overrides) if o.is_sweep_override()]
+    if not inspecting or not (args.multirun or sweeps):
+        return False
+    jobs = math.prod(len(list(o.sweep_string_iterator())) for o in sweeps)
+    first = [_first_value(o) for o in sweeps]
+    print(f"warehouse-marl-train: a sweep of {jobs} job(s) from the command line; shown: its first job"
+          f"{' (' + ' '.join(first) + ')' if first else ''}", file=sys.stderr)
+    first_job = {o.input_line: _first_value(o) for o in sweeps}
+    args.overrides = [first_job.get(o, o) for o in args.overrides]
+    if args.multirun:  # as Hydra marks a multirun, and the first job's number: its hydra config and directory
+        args.overrides += ["hydra.mode=MULTIRUN", "hydra.job.num=0"]
+        args.multirun = False
+    _run_hydra(args=args, args_parser=parser, task_function=run.__wrapped__, config_path=CONFIG_PATH, config_name="config")
+    return True
 
 
 def main() -> None:
-    check_overrides(sys.argv[1:])
-    sys.argv = [sys.argv[0], *name_sweep_jobs_by_swept_keys(sys.argv[1:])]
-    run()
+    """The console script: check the overrides (naming valid keys), then run Hydra on ``sys.argv``."""
+    arguments = sys.argv[1:]
+    check_overrides(arguments)
+    if not inspect_first_job(arguments):
+        run()
 
 
 if __name__ == "__main__":

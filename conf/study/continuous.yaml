@@ -18,6 +18,7 @@ train:
   progress_bar: false
   gif: false
 hydra:
+  mode: MULTIRUN
   sweep:
     dir: studies/${study.name}/${budget_name:${study.frames}}
     subdir: ${study.variant}/${env.name}/seed_${seed}

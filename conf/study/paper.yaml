@@ -26,6 +26,7 @@ train:
   progress_bar: false
   gif: false
 hydra:
+  mode: MULTIRUN
   sweep:
     dir: studies/${study.name}/${study.protocol}_protocol_${budget_name:${study.frames}}
     # Named by what the run is, not by its job number: a rerun with more seeds finds the old runs.

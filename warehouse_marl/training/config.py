@@ -8,10 +8,14 @@ them. Hydra validates key names and types against the dataclasses when it compos
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Iterable
+
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from warehouse_marl.envs.seam import FAMILIES
+from warehouse_marl.training.resolvers import register_resolvers
 from warehouse_marl.training.settings import (  # noqa: F401  (re-exported: the schemas' historical home)
     AlgoSettings,
     LoggerSettings,
@@ -35,9 +39,7 @@ ALGO_SCHEMAS = {"ppo_schema": PPOSettings, "value_decomposition_schema": ValueDe
 
 def register_schemas() -> None:
     """Register the schemas with Hydra's ConfigStore (the yaml files extend them), and the resolvers
-    the yaml files use (``threads_per_job``, ``choice``, ...: :mod:`warehouse_marl.studies`)."""
-    from warehouse_marl.studies import register_resolvers
-
+    the yaml files use (``threads_per_job``, ``choice``, ...: :mod:`warehouse_marl.training.resolvers`)."""
     register_resolvers()
     store = ConfigStore.instance()
     store.store(name="train_schema", node=TrainConfig)
@@ -57,3 +59,8 @@ def to_settings(cfg: DictConfig) -> TrainConfig:
     return settings
 
 
+def closest_hint(name: str, choices: Iterable[str], prefix: str = "") -> str:
+    """`` Did you mean '<prefix><closest choice>'?`` for a mistyped ``name``, or ``""`` when no choice
+    is close (:func:`difflib.get_close_matches`); the apps' unknown-key messages end with it."""
+    close = difflib.get_close_matches(name, list(choices), n=1)
+    return f" Did you mean '{prefix}{close[0]}'?" if close else ""

@@ -1,0 +1,94 @@
+"""Every OmegaConf resolver that the configs in ``conf/`` use, registered in one place.
+
+:func:`register_resolvers` is called by :func:`warehouse_marl.training.config.register_schemas`,
+so an app, a test or a notebook that registers the schemas can compose and resolve every shipped
+config. The resolvers, by the name a YAML file calls them:
+
+- ``threads_per_job``: torch threads of one job of the current Hydra launcher
+  (:func:`warehouse_marl.training.threads.threads_of_current_launcher`);
+- ``choice``: the option chosen for a config group (:func:`group_choice`);
+- ``protocol_episode_steps``: RWARE episode length of a study protocol (``paper`` 100, ``standard`` 500);
+- ``fraction``: a log / evaluation / checkpoint interval from a budget (:func:`fraction`);
+- ``budget_name``: a study directory's budget part (:func:`budget_name`);
+- ``job_dir``: a sweep job's directory name (:func:`job_dir_name`);
+- ``output_dir``: the run's directory (:func:`output_dir`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+
+from omegaconf import OmegaConf
+
+from warehouse_marl.training.settings import protocol_episode_steps
+from warehouse_marl.training.threads import threads_of_current_launcher
+
+MAX_JOB_DIR = 120  # characters of a sweep job's directory name
+
+
+def group_choice(group: str, default: str | None = None) -> str | None:
+    """The option chosen for config group ``group`` (``hydra.runtime.choices``); ``default`` when none
+    is, or outside a Hydra app (a config composed with ``hydra.compose`` has no runtime)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return default
+    chosen = HydraConfig.get().runtime.choices.get(group)
+    return default if chosen is None else chosen
+
+
+def fraction(frames: int, parts: int) -> int:
+    """``frames // parts``, at least 1 (log / evaluation / checkpoint intervals from a budget)."""
+    return max(int(frames) // int(parts), 1)
+
+
+def budget_name(frames: int | None) -> str:
+    """A study directory's budget part: ``200000_frames``, or ``tuned_frames`` when each run keeps its own."""
+    return "tuned_frames" if frames is None else f"{int(frames)}_frames"
+
+
+def job_dir_name(job_number, overrides) -> str:
+    """A sweep job's directory: ``<job number>_<its overrides>``, safe as one path component.
+
+    ``overrides`` is Hydra's ``hydra.job.override_dirname`` (the job's command-line overrides, sorted,
+    without ``hydra.job.config.override_dirname.exclude_keys``). The job number makes the name unique
+    within the sweep; the overrides make it readable. Characters other than letters, digits and
+    ``._=,+-`` become ``_``; a name longer than ``MAX_JOB_DIR`` is cut and ends with a hash of the
+    full one, so that it stays unique and the same on a rerun.
+    """
+    text = str(overrides or "")
+    safe = re.sub(r"[^A-Za-z0-9._=,+\-]", "_", text)
+    if len(safe) > MAX_JOB_DIR:
+        safe = safe[:MAX_JOB_DIR - 9] + "-" + hashlib.sha1(text.encode()).hexdigest()[:8]
+    return f"{job_number}_{safe}" if safe else str(job_number)
+
+
+def output_dir() -> str | None:
+    """The directory of the running Hydra job (``hydra.runtime.output_dir``); before a job runs
+    (``--cfg job --resolve`` shows the config Hydra composed, without running it), the directory it
+    would get: ``hydra.run.dir``, or ``hydra.sweep.dir/hydra.sweep.subdir`` for a multirun. None
+    outside a Hydra app (a config from ``hydra.compose`` sets ``run_dir`` itself)."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+
+    if not HydraConfig.initialized():
+        return None
+    hydra = HydraConfig.get()
+    if not OmegaConf.is_missing(hydra.runtime, "output_dir") and hydra.runtime.output_dir is not None:
+        return hydra.runtime.output_dir
+    if hydra.mode == RunMode.MULTIRUN:
+        return f"{hydra.sweep.dir}/{hydra.sweep.subdir}"
+    return hydra.run.dir
+
+
+RESOLVERS = {"threads_per_job": threads_of_current_launcher, "choice": group_choice,
+             "protocol_episode_steps": protocol_episode_steps, "fraction": fraction, "budget_name": budget_name,
+             "job_dir": job_dir_name, "output_dir": output_dir}
+
+
+def register_resolvers() -> None:
+    """Register :data:`RESOLVERS` with OmegaConf (once per process; a later call changes nothing)."""
+    for name, function in RESOLVERS.items():
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, function)
