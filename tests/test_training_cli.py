@@ -19,10 +19,11 @@ import pytest
 import torch
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
-from training_app import train, train_in_process
+from training_app import compose_app_config, train, train_in_process
 
 from warehouse_marl import evaluate
 from warehouse_marl import train as train_app
+from warehouse_marl.training import to_settings
 from warehouse_marl.training.checkpoint import load_checkpoint
 from warehouse_marl.training.resolvers import MAX_JOB_DIR, job_dir_name
 
@@ -155,6 +156,12 @@ def test_mistyped_key_names_the_valid_ones(tmp_path):
 def test_bad_values_fail_at_start(override, message, tmp_path):
     assert message in app_error(override, run_dir=tmp_path / "x")
     assert not (tmp_path / "x" / "checkpoints").exists()
+
+
+def test_a_config_composed_outside_the_app_asks_for_its_run_dir():
+    cfg, _ = compose_app_config("algo=iql")
+    with pytest.raises(Exception, match="compose the config with run_dir=PATH"):
+        to_settings(cfg)
 
 
 def test_a_finished_run_is_never_overwritten(tmp_path):

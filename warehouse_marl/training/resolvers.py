@@ -64,16 +64,20 @@ def job_dir_name(job_number, overrides) -> str:
     return f"{job_number}_{safe}" if safe else str(job_number)
 
 
-def output_dir() -> str | None:
+def output_dir() -> str:
     """The directory of the running Hydra job (``hydra.runtime.output_dir``); before a job runs
     (``--cfg job --resolve`` shows the config Hydra composed, without running it), the directory it
-    would get: ``hydra.run.dir``, or ``hydra.sweep.dir/hydra.sweep.subdir`` for a multirun. None
-    outside a Hydra app (a config from ``hydra.compose`` sets ``run_dir`` itself)."""
+    would get: ``hydra.run.dir``, or ``hydra.sweep.dir/hydra.sweep.subdir`` for a multirun.
+
+    Outside a Hydra app (a config from ``hydra.compose``) there is none: a ValueError asks for
+    ``run_dir=PATH``.
+    """
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
     if not HydraConfig.initialized():
-        return None
+        raise ValueError("no Hydra app runs, so there is no run directory to default to: compose the config with "
+                         "run_dir=PATH")
     hydra = HydraConfig.get()
     if not OmegaConf.is_missing(hydra.runtime, "output_dir") and hydra.runtime.output_dir is not None:
         return hydra.runtime.output_dir
