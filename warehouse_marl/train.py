@@ -24,7 +24,7 @@ from warehouse_marl.training.config import closest_hint, register_schemas, to_se
 
 CONFIG_MODULE = "warehouse_marl.conf"
 CONFIG_PATH = f"pkg://{CONFIG_MODULE}"
-INSPECTION_FLAGS = ("cfg", "info", "help", "hydra_help")  # Hydra's flags that show, and run nothing
+INSPECTION_FLAGS = ("cfg", "help", "hydra_help")  # Hydra's flags that show and run nothing (and --info)
 
 register_schemas()
 
