@@ -24,7 +24,7 @@ device: cpu
 # false | true (continue checkpoints/last.pt) | a run dir or .pt path | auto (what studies use: skip a
 # finished run, resume an interrupted one, start a new one)
 resume: false
-run_dir: ${hydra:runtime.output_dir}
+run_dir: ${output_dir:}
 # torch threads per run: auto (the cores this process may use, shared among the jobs the Hydra
 # launcher runs at once, less those other processes keep busy; re-checked at every log interval),
 # a positive number, or null (torch's default).
