@@ -34,7 +34,8 @@ NEEDS = {
     ("warehouse_marl.training", "CheckpointError"): set(),
 }
 # What importing the package itself (and its plain names) may load.
-PACKAGE_ALLOWS = {"warehouse_marl.reporting": {"omegaconf"}}  # run directories hold OmegaConf configs
+# run directories hold OmegaConf configs and a metrics.csv table, which reports read with pandas
+PACKAGE_ALLOWS = {"warehouse_marl.reporting": {"omegaconf", "pandas"}}
 
 # One interpreter probes every group: it imports what all of them share and none of HEAVY (torch and
 # TorchRL, most of a fresh interpreter's import time) once, then imports each group in a fork of itself,
