@@ -64,7 +64,9 @@ def test_algorithm_learns(algo, tmp_path):
 
 
 def _metrics_without_timing(run_dir, seed: int) -> list[dict[str, str]]:
-    make_trainer("qmix", LEARNING["qmix"][0], 3200, run_dir, seed=seed).run()
+    # A fixed thread count: threads=auto follows the machine's load, and float sums split over another
+    # number of threads round differently, so only runs with the same count are bit-identical.
+    make_trainer("qmix", LEARNING["qmix"][0] + ["threads=1"], 3200, run_dir, seed=seed).run()
     with open(run_dir / "metrics.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
     return [{k: v for k, v in row.items() if "fps" not in k and "wall_time" not in k} for row in rows]
