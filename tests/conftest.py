@@ -14,6 +14,35 @@ torch.set_num_threads(min(2, torch.get_num_threads()))
 LEARNING_LEFT_OUT = pytest.StashKey[int]()
 
 
+class _CurrentStderr:
+    """A stream that writes to whatever ``sys.stderr`` is now and ignores ``close``.
+
+    absl (imported by rliable, which the report uses) builds its logging handler on the ``sys.stderr``
+    of the moment it is imported: inside a test, pytest's capture of that test. When the Hydra app then
+    runs in this process (tests/test_training_cli.py runs every inspection flag in process), Hydra's
+    ``logging.config.dictConfig`` closes every existing handler, and absl's handler closes a stream that
+    is not the current ``sys.stderr``: pytest's own capture file, which ends the session with "I/O
+    operation on closed file". Giving absl this stream instead keeps its output where stderr is.
+    """
+
+    def write(self, text: str) -> int:
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        pass
+
+
+try:
+    import absl.logging
+except ImportError:  # the report's rliable (and absl with it) is a dev extra
+    pass
+else:
+    absl.logging.get_absl_handler().python_handler.stream = _CurrentStderr()
+
+
 def names_learning(markexpr: str) -> bool:
     """Whether a ``-m`` expression names the ``learning`` marker (``learning``, ``learning and not slow``,
     ``not learning``...); ``learning_rate`` or an empty expression does not."""
