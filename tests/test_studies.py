@@ -278,7 +278,9 @@ def test_submitit_local_sweep_runs_each_job_in_its_own_process(tmp_path):
             "train.gif=false", "train.progress_bar=false", "hydra/launcher=local_processes",
             f"hydra.sweep.dir={sweep}", cwd=tmp_path)
     run_dirs = sorted(path.parent for path in sweep.glob("*/config.yaml"))
-    assert [path.name for path in run_dirs] == ["0_seed=0", "1_seed=1"]
+    # <job number>_<its overrides> (conf/config.yaml's hydra.sweep.subdir): unique and readable
+    assert [path.name.split("_", 1)[0] for path in run_dirs] == ["0", "1"]
+    assert [f"seed={seed}" in path.name for seed, path in enumerate(run_dirs)] == [True, True]
     for seed, run_dir in enumerate(run_dirs):
         config = OmegaConf.load(run_dir / "config.yaml")
         assert config.seed == seed and frames_column(run_dir)[-1] == 3200
