@@ -30,21 +30,11 @@ from warehouse_marl.algorithms import (  # noqa: F401
     ValueDecompositionSettings,
 )
 from warehouse_marl.algorithms.base import check_model, get_algorithm
+from warehouse_marl.algorithms.settings import check_choice, check_positive
 from warehouse_marl.envs import families  # noqa: F401  (registers the env families and their schemas)
 from warehouse_marl.envs.seam import EnvSettings
 from warehouse_marl.training.metrics import LOGGERS
 from warehouse_marl.training.threads import check_threads_setting
-
-
-def _positive(owner: str, **values: float) -> None:
-    for name, value in values.items():
-        if value is None or value <= 0:
-            raise ValueError(f"{owner}.{name} must be > 0, got {value}")
-
-
-def _choice(owner: str, name: str, value: Any, choices) -> None:
-    if value not in choices:
-        raise ValueError(f"{owner}.{name}={value!r} is not valid; valid choices: {sorted(choices)}")
 
 
 @dataclass
@@ -57,9 +47,9 @@ class ModelSettings:
     agent_id: bool = True
 
     def __post_init__(self) -> None:
-        _choice("model", "name", self.name, {"mlp", "gru"})
-        _positive("model", hidden_size=self.hidden_size)
-        _choice("model", "activation", self.activation, {"relu", "tanh", "elu"})
+        check_choice("model", "name", self.name, {"mlp", "gru"})
+        check_positive("model", hidden_size=self.hidden_size)
+        check_choice("model", "activation", self.activation, {"relu", "tanh", "elu"})
         if not self.hidden or any(width <= 0 for width in list(self.hidden) + list(self.critic_hidden)):
             raise ValueError(f"model hidden widths must be positive, got {self.hidden} / {self.critic_hidden}")
 
@@ -70,7 +60,7 @@ class WandbSettings:
     project: str = "warehouse-marl"
 
     def __post_init__(self) -> None:
-        _choice("logger.wandb", "mode", self.mode, {"offline", "online"})
+        check_choice("logger.wandb", "mode", self.mode, {"offline", "online"})
 
 
 @dataclass
@@ -80,7 +70,7 @@ class LoggerSettings:
 
     def __post_init__(self) -> None:
         for backend in self.backends:
-            _choice("logger", "backends", backend, set(LOGGERS))
+            check_choice("logger", "backends", backend, set(LOGGERS))
 
 
 @dataclass
@@ -101,11 +91,11 @@ class TrainSettings:
     stop_after_minutes: float | None = None
 
     def __post_init__(self) -> None:
-        _positive("train", total_frames=self.total_frames, log_interval=self.log_interval,
+        check_positive("train", total_frames=self.total_frames, log_interval=self.log_interval,
                   eval_interval=self.eval_interval, eval_episodes=self.eval_episodes,
                   checkpoint_interval=self.checkpoint_interval)
         if self.stop_after_minutes is not None:  # null: no limit
-            _positive("train", stop_after_minutes=self.stop_after_minutes)
+            check_positive("train", stop_after_minutes=self.stop_after_minutes)
         if self.keep_checkpoints < 0:
             raise ValueError(f"train.keep_checkpoints must be >= 0, got {self.keep_checkpoints}")
 
@@ -139,9 +129,9 @@ class StudySettings:
     protocol: str | None = None
 
     def __post_init__(self) -> None:
-        _positive("study", seeds=self.seeds)
+        check_positive("study", seeds=self.seeds)
         if self.frames is not None:
-            _positive("study", frames=self.frames)
+            check_positive("study", frames=self.frames)
         if self.protocol is not None:
             protocol_episode_steps(self.protocol)
 
