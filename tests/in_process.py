@@ -13,10 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_module
+from training_app import compose_app_config, hydra_runtime
 
-# The app module registers what its configs need (schemas, resolvers) when imported.
-from warehouse_marl import train as train_app
 from warehouse_marl.training import TrainConfig, Trainer, to_settings
 
 
@@ -36,14 +34,15 @@ class TrainedRun:
 
 
 def compose_settings(*overrides: str, run_dir: Path) -> TrainConfig:
-    """The settings ``warehouse-marl-train *overrides`` would train with, in ``run_dir``.
+    """The settings ``warehouse-marl-train *overrides`` would train with, in ``run_dir``: composed as the
+    app's job composes them (``training_app.compose_app_config``, Hydra's runtime set while resolving).
 
     Raises what composition raises (``hydra.errors.ConfigCompositionException`` for an unknown key)
     and ``ValueError`` for a bad value, where the app prints the message and exits non-zero.
     """
-    with initialize_config_module(config_module=train_app.CONFIG_MODULE, version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*overrides, f"run_dir={run_dir}"])
-    return to_settings(cfg)
+    cfg, full = compose_app_config(*overrides, f"run_dir={run_dir}")
+    with hydra_runtime(full):
+        return to_settings(cfg)
 
 
 def train(*overrides: str, run_dir: Path) -> TrainedRun:

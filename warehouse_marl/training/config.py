@@ -43,7 +43,7 @@ def algo_schemas() -> dict[str, type[AlgoSettings]]:
 
 def register_schemas() -> None:
     """Register the schemas with Hydra's ConfigStore (the yaml files extend them), and the resolvers
-    the yaml files use (``threads_per_job``, ``choice``, ...: :mod:`warehouse_marl.training.resolvers`)."""
+    the yaml files use (``choice``, ``fraction``, ...: :mod:`warehouse_marl.training.resolvers`)."""
     register_resolvers()
     store = ConfigStore.instance()
     store.store(name="train_schema", node=TrainConfig)

@@ -4,8 +4,6 @@
 so an app, a test or a notebook that registers the schemas can compose and resolve every shipped
 config. The resolvers, by the name a YAML file calls them:
 
-- ``threads_per_job``: torch threads of one job of the current Hydra launcher
-  (:func:`warehouse_marl.training.threads.threads_of_current_launcher`);
 - ``choice``: the option chosen for a config group (:func:`group_choice`);
 - ``protocol_episode_steps``: RWARE episode length of a study protocol (``paper`` 100, ``standard`` 500);
 - ``fraction``: a log / evaluation / checkpoint interval from a budget (:func:`fraction`);
@@ -22,7 +20,6 @@ import re
 from omegaconf import OmegaConf
 
 from warehouse_marl.training.settings import protocol_episode_steps
-from warehouse_marl.training.threads import threads_of_current_launcher
 
 MAX_JOB_DIR = 120  # characters of a sweep job's directory name
 
@@ -86,7 +83,7 @@ def output_dir() -> str:
     return hydra.run.dir
 
 
-RESOLVERS = {"threads_per_job": threads_of_current_launcher, "choice": group_choice,
+RESOLVERS = {"choice": group_choice,
              "protocol_episode_steps": protocol_episode_steps, "fraction": fraction, "budget_name": budget_name,
              "job_dir": job_dir_name, "output_dir": output_dir}
 
