@@ -430,7 +430,8 @@ def check_planner_env(env: EnvInfo) -> None:
     state = env.state_shape
     if state is None or len(state) != 3 or state[0] != 6:
         raise ValueError(f"algo=planner reads RWARE's native 'state' [6, H, W] (shelves, requests, agents, heading, "
-                         f"load, goals); this env's state is {state}: use an RWARE env with env.state=native")
+                         f"load, goals); this env's state is {state}: use an RWARE env with env.state=native and "
+                         f"env.state_format=grid")
     if len(env.obs_shape) != 1 or env.obs_shape[0] < 8:
         raise ValueError(f"algo=planner reads RWARE's FLATTENED observation [n, 8 + ...]; this env's observation is "
                          f"{list(env.obs_shape)}: set env.overrides.observation_type=flattened")

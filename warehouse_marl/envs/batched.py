@@ -33,6 +33,7 @@ from torchrl.data import Categorical, Composite, MultiCategorical, TensorSpec, U
 from torchrl.envs import EnvBase
 
 from warehouse_marl.envs.arguments import batch_size, index_in
+from warehouse_marl.envs.interop import StateFormat, all_in_one_group, numbered_agents, read_only, stats_keys
 from warehouse_marl.envs.keys import DEFAULT_GROUP, STATE, STATS
 
 DONE_KEYS = ("done", "terminated", "truncated")
@@ -79,11 +80,18 @@ class BatchedWarehouseEnv(EnvBase):
     Class attributes:
         stat_keys: the per-step counts of ``info`` written under ``("stats", name)``.
         action_enum: the actions, named in the error for an out-of-range action.
+        state_formats: the ``state_format`` values the family's ``"state"`` can take, its default first
+            (:class:`~warehouse_marl.envs.interop.StateFormat`); a subclass stores its choice as
+            ``self.state_format`` before :meth:`_finish_setup`.
+
+    What other TorchRL code reads besides the specs (:mod:`~warehouse_marl.envs.interop`):
+    :attr:`group_map`, :attr:`max_steps`, :attr:`info_keys` and ``render(mode="rgb_array")``.
     """
 
     stat_keys: ClassVar[tuple[str, ...]] = ()
     action_enum: ClassVar[type[IntEnum]]
     group: ClassVar[str] = DEFAULT_GROUP
+    state_formats: ClassVar[tuple[StateFormat, ...]] = (StateFormat.flat,)
 
     def __init__(self, *, num_envs: int, device: str | torch.device, include_state: bool, action_mask: bool):
         super().__init__(device=device, batch_size=batch_size(num_envs))
@@ -315,3 +323,26 @@ class BatchedWarehouseEnv(EnvBase):
         state = self._current_state("render()")
         env_index = index_in("env_index", env_index, self.num_envs, negative=True)
         return type(state)(*(field[env_index:env_index + 1] for field in state))
+
+    # ------------------------------------------------------------------ what other TorchRL code reads
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """``{"agents": ["agent_0", ..., "agent_<n-1>"]}``: TorchRL's ``MarlGroupMapType.ALL_IN_ONE_GROUP``
+        map, agent ``i`` being index ``i`` of the group's ``n`` dimension (a new dict each call)."""
+        return all_in_one_group(self.group, numbered_agents(self.n_agents))
+
+    @property
+    def max_steps(self) -> int | None:
+        """The episode's time limit in steps, ``config.max_steps`` (read-only; None: no time limit)."""
+        return self.config.max_steps
+
+    @max_steps.setter
+    def max_steps(self, value: object) -> None:
+        raise read_only("max_steps", f"build a new env with max_steps={value!r} (it is part of env.config)")
+
+    @property
+    def info_keys(self) -> tuple[tuple[str, str], ...]:
+        """The observation-spec keys that are per-step counters, not observations: ``("stats", name)`` for
+        each of :attr:`stat_keys` (why they stay in the observation spec, and how a consumer excludes
+        them: :mod:`~warehouse_marl.envs.interop`)."""
+        return stats_keys(self.stat_keys)

@@ -34,6 +34,7 @@ import torch
 from torchrl.envs import EnvBase, TransformedEnv
 
 from warehouse_marl.envs.arguments import one_of
+from warehouse_marl.envs.interop import StateFormat, check_state_format
 from warehouse_marl.envs.keys import STATS, MultiAgentKeys
 from warehouse_marl.envs.spec_info import ObservedPosition
 from warehouse_marl.envs.symmetry import PlanarSymmetry
@@ -54,6 +55,10 @@ class EnvSettings:
         state: where a centralised algorithm's global ``"state"`` comes from: ``native`` (the env's
             own), ``concat`` (the agents' observations concatenated, as EPyMARL does) or ``none``.
         action_mask: emit ``(group, "action_mask")`` where the family supports it.
+        state_format: the layout of a ``native`` state: ``grid`` (RWARE's ``[6, H, W]`` uint8, its
+            default) or ``flat`` (one float32 vector; every other family's state is one already):
+            :class:`~warehouse_marl.envs.interop.StateFormat`, checked against the family's
+            :attr:`EnvFamily.state_formats`. A ``concat`` state is flat whatever this says.
     """
 
     name: str = ""
@@ -62,9 +67,11 @@ class EnvSettings:
     overrides: Any = field(default_factory=dict)
     state: str = "native"
     action_mask: bool = False
+    state_format: StateFormat = StateFormat.flat
 
     def __post_init__(self) -> None:
         one_of("env.state", self.state, STATE_SOURCES)
+        self.state_format = check_state_format(self.state_format, tuple(StateFormat), "the env settings")
 
 
 def set_parameters(overrides: Any) -> dict[str, Any]:
@@ -86,6 +93,8 @@ class EnvFamily(ABC):
         supports_action_mask: whether ``action_mask=true`` is possible.
         default_episode_length: the steps of an episode when the settings set no limit (None: the
             family always knows its limit from :meth:`episode_limit`).
+        state_formats: the ``env.state_format`` values its native state can take (the env's
+            ``state_formats``); another is refused at start naming these.
     """
 
     name: ClassVar[str]
@@ -94,8 +103,10 @@ class EnvFamily(ABC):
     native_state: ClassVar[bool] = False
     supports_action_mask: ClassVar[bool] = False
     default_episode_length: ClassVar[int | None] = None
+    state_formats: ClassVar[tuple[StateFormat, ...]] = (StateFormat.flat,)
 
     def __init__(self, settings: EnvSettings):
+        check_state_format(settings.state_format, self.state_formats, f"{self.name} environments (env.state_format)")
         if settings.state == "native" and not self.native_state:
             raise ValueError(f"{self.name} environments have no native global state: use env.state=concat (the "
                              f"agents' observations concatenated) or env.state=none")

@@ -37,6 +37,7 @@ from warehouse_marl.envs.continuous.observations import Observer
 from warehouse_marl.envs.continuous.render import render_state
 from warehouse_marl.envs.continuous.state_io import state_from_tensordict, state_to_tensordict
 from warehouse_marl.envs.continuous.types import Action, ContinuousState
+from warehouse_marl.envs.interop import StateFormat, check_render_mode, check_state_format
 
 STAT_KEYS = ("deliveries", "collisions")
 
@@ -52,6 +53,8 @@ class ContinuousWarehouseEnv(BatchedWarehouseEnv):
         include_state: emit the global ``"state"``.
         action_mask: emit ``("agents", "action_mask")`` (PICKUP_DROP only when it can do something).
         compile_dynamics: ``torch.compile`` the pure step (faster at large batches; compiles for a while).
+        state_format: ``"flat"``, the only one: the state is one float32 vector already (accepted so that
+            code written for RWARE's ``state_format="flat"`` runs here too).
         **overrides: any :class:`~warehouse_marl.envs.continuous.config.ContinuousWarehouseConfig` field.
 
     Example:
@@ -66,9 +69,12 @@ class ContinuousWarehouseEnv(BatchedWarehouseEnv):
 
     def __init__(self, task: str | None = "default", *, num_envs: int = 1, device: str | torch.device = "cpu",
                  seed: int | None = None, include_state: bool = True, action_mask: bool = False,
-                 compile_dynamics: bool = False, **overrides: Any):
+                 compile_dynamics: bool = False, state_format: StateFormat | str = StateFormat.flat,
+                 **overrides: Any):
+        state_format = check_state_format(state_format, self.state_formats, "the continuous warehouse")
         config = make_config(task, **overrides)
         super().__init__(num_envs=num_envs, device=device, include_state=include_state, action_mask=action_mask)
+        self.state_format = state_format
         self.task = task or "default"
         self.config: ContinuousWarehouseConfig = config
         self.n_agents = config.n_robots
@@ -144,9 +150,11 @@ class ContinuousWarehouseEnv(BatchedWarehouseEnv):
         return state_from_tensordict(self.layout, self.rules, state, self.num_envs, self.device)
 
     # ------------------------------------------------------------------ rendering
-    def render(self, env_index: int = 0, pixels_per_metre: int = 32, lidar: bool = True) -> np.ndarray:
+    def render(self, env_index: int = 0, pixels_per_metre: int = 32, lidar: bool = True, *,
+               mode: str = "rgb_array") -> np.ndarray:
         """A top-down RGB image ``[H, W, 3]`` uint8 of environment ``env_index`` (numpy, no display);
-        ``lidar=True`` draws the LIDAR rays."""
+        ``lidar=True`` draws the LIDAR rays; ``mode`` is for gym/VMAS-style callers: ``"rgb_array"`` only."""
+        check_render_mode(mode)
         return render_state(self.config, self.layout, self.observer, self._one_env_state(env_index),
                             pixels_per_metre=pixels_per_metre, lidar_rays=lidar)
 

@@ -80,7 +80,7 @@ class ContinuousFamily(EnvFamily):
         return ContinuousWarehouseEnv(settings.task, num_envs=num_envs, device=device, seed=seed,
                                       include_state=state and settings.state == "native",
                                       action_mask=settings.action_mask, compile_dynamics=settings.compile,
-                                      **self.parameters)
+                                      state_format=settings.state_format, **self.parameters)
 
     def episode_limit(self) -> int:
         return self.config.max_steps

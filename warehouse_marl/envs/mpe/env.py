@@ -34,6 +34,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase
 
 from warehouse_marl.envs.arguments import batch_size
+from warehouse_marl.envs.interop import StateFormat, all_in_one_group, check_render_mode, check_state_format, read_only
 
 COOPERATIVE_TASKS = ("simple_spread", "simple_reference", "simple")  # one team, agents of one kind
 
@@ -98,12 +99,23 @@ class MpeEnv(EnvBase):
         num_envs: batch size ``B``.
         seed: copy ``i`` is seeded with ``seed + i`` at its first reset (as ``SerialEnv`` does).
         return_state: emit ``"state"``.
+        state_format: ``"flat"``, the only one: mpe2's state is one float32 vector already (accepted so
+            that code written for RWARE's ``state_format="flat"`` runs here too).
         **parameters: the task's keyword arguments (``N``, ``local_ratio``, ``max_cycles``, ...).
+
+    Besides the specs (:mod:`~warehouse_marl.envs.interop`): :attr:`group_map` (mpe2's agent names, as
+    ``PettingZooWrapper`` with ``MarlGroupMapType.ALL_IN_ONE_GROUP`` gives them), :attr:`max_steps`
+    (``max_cycles``), :attr:`info_keys` (none) and ``render(mode="rgb_array")``.
     """
 
+    state_formats = (StateFormat.flat,)
+    info_keys: tuple = ()  # no per-step counters
+
     def __init__(self, task: str = "simple_spread", *, num_envs: int = 1, seed: int = 0, device: str = "cpu",
-                 return_state: bool = True, **parameters: Any):
+                 return_state: bool = True, state_format: StateFormat | str = StateFormat.flat, **parameters: Any):
+        state_format = check_state_format(state_format, self.state_formats, "MPE")
         super().__init__(device=device, batch_size=batch_size(num_envs))
+        self.state_format = state_format
         self.task, self.num_envs, self.return_state = task, num_envs, return_state
         self.envs = [make_parallel_env(task, render_mode="rgb_array", **parameters) for _ in range(num_envs)]
         self.agent_names = list(self.envs[0].possible_agents)
@@ -115,6 +127,21 @@ class MpeEnv(EnvBase):
         self._seed = seed
         self._seeded = [False] * num_envs
         self._last_obs = np.zeros((num_envs, self.n_agents, self.obs_size), dtype=np.float32)
+
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """``{"agents": mpe2's agent names}`` (``["agent_0", ...]`` for simple_spread), in the order of the
+        group's ``n`` dimension: TorchRL's ``MarlGroupMapType.ALL_IN_ONE_GROUP`` map (a new dict each call)."""
+        return all_in_one_group("agents", self.agent_names)
+
+    @property
+    def max_steps(self) -> int:
+        """The episode's step limit, mpe2's ``max_cycles`` (read-only)."""
+        return int(self.envs[0].unwrapped.max_cycles)
+
+    @max_steps.setter
+    def max_steps(self, value: object) -> None:
+        raise read_only("max_steps", f"build a new env with max_cycles={value!r}")
 
     def _check_homogeneous(self, parallel_env) -> None:
         obs = {parallel_env.observation_space(a).shape for a in self.agent_names}
@@ -197,8 +224,10 @@ class MpeEnv(EnvBase):
         self._seed = 0 if seed is None else int(seed)
         self._seeded = [False] * self.num_envs
 
-    def render(self, env_index: int = 0) -> np.ndarray:
-        """An RGB frame of copy ``env_index`` (mpe2's ``rgb_array`` render: pygame, no display)."""
+    def render(self, env_index: int = 0, *, mode: str = "rgb_array") -> np.ndarray:
+        """An RGB frame of copy ``env_index`` (mpe2's ``rgb_array`` render: pygame, no display); ``mode`` is
+        for gym/VMAS-style callers: ``"rgb_array"`` only."""
+        check_render_mode(mode)
         return np.ascontiguousarray(self.envs[env_index].render()).astype(np.uint8)
 
     def close(self, *, raise_if_closed: bool = True) -> None:

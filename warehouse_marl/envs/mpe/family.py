@@ -68,7 +68,7 @@ class MpeFamily(EnvFamily):
         if self.settings.backend == "torchrl":
             return make_torchrl_mpe(self.settings.task, num_envs, seed, return_state=return_state, **self.parameters)
         return MpeEnv(self.settings.task, num_envs=num_envs, seed=seed, device=str(device),
-                      return_state=return_state, **self.parameters)
+                      return_state=return_state, state_format=self.settings.state_format, **self.parameters)
 
     def episode_limit(self) -> int:
         return self._max_cycles

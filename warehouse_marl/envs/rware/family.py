@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
+from warehouse_marl.envs.interop import StateFormat
 from warehouse_marl.envs.rware.config import DEFAULT_MAX_STEPS, make_config
 from warehouse_marl.envs.rware.rware_env import STAT_KEYS, RwareEnv
 from warehouse_marl.envs.rware.types import ObservationType, RewardType
@@ -47,6 +48,7 @@ class RwareSettings(EnvSettings):
     task: str = "tiny-2ag"
     overrides: RwareOverrides = field(default_factory=RwareOverrides)
     compile: bool = False  # torch.compile the pure dynamics (faster at large batch sizes)
+    state_format: StateFormat = StateFormat.grid  # grid: [6, H, W] uint8; flat: [6HW] float32
 
 
 @register_family
@@ -60,6 +62,7 @@ class RwareFamily(EnvFamily):
     supports_action_mask = True
     can_render = True
     default_episode_length = DEFAULT_MAX_STEPS  # evaluation's length when neither limit is set
+    state_formats = RwareEnv.state_formats
 
     def __init__(self, settings: RwareSettings):
         super().__init__(settings)
@@ -69,7 +72,7 @@ class RwareFamily(EnvFamily):
         settings = self.settings
         return RwareEnv(settings.task, num_envs=num_envs, device=device, seed=seed,
                         include_state=state and settings.state == "native", action_mask=settings.action_mask,
-                        compile_dynamics=settings.compile, **self.parameters)
+                        compile_dynamics=settings.compile, state_format=settings.state_format, **self.parameters)
 
     def episode_limit(self) -> int | None:
         return self.config.max_steps or self.config.max_inactivity_steps

@@ -203,3 +203,11 @@ class ObservationBuilder:
         toggle = torch.where(carrying, ~geometry.highway[cell], shelf_here)
         always = torch.ones_like(forward)
         return torch.stack([always, forward, always, always, toggle], dim=-1)
+
+
+class FlatStateObservationBuilder(ObservationBuilder):
+    """An :class:`ObservationBuilder` whose global state is the grid as one float32 vector ``[B, 6HW]``
+    (channel-major: ``state.view(B, 6, H, W)`` gives the grid back): RWARE's ``state_format="flat"``."""
+
+    def global_state(self, state: WarehouseState) -> torch.Tensor:
+        return super().global_state(state).flatten(1).to(torch.float32)

@@ -14,7 +14,8 @@ key                             shape / dtype           meaning
 ("agents", "reward")            [B, n, 1] float32
 "done"/"terminated"/"truncated" [B, 1] bool             time/inactivity limits are *truncations*
 "state"                         [B, 6, H, W] uint8      shelves, requests, agents, heading + 1,
-                                                        load, goals (``include_state=True``)
+                                                        load, goals (``include_state=True``);
+                                [B, 6HW] float32        the same, flattened (``state_format="flat"``)
 ("stats", ...)                  [B, 1] int64            per-step deliveries, blocked_moves,
                                                         idle_agents, chain_ties
 ==============================  ======================  ==========================================
@@ -34,10 +35,11 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, MultiCategorical, TensorSpec, Unbounded
 
 from warehouse_marl.envs.batched import BatchedWarehouseEnv, private_code
+from warehouse_marl.envs.interop import StateFormat, check_render_mode, check_state_format
 from warehouse_marl.envs.rware import dynamics
 from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
 from warehouse_marl.envs.rware.geometry import Geometry
-from warehouse_marl.envs.rware.observations import ObservationBuilder
+from warehouse_marl.envs.rware.observations import FlatStateObservationBuilder, ObservationBuilder
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
 from warehouse_marl.envs.rware.types import (
@@ -64,6 +66,9 @@ class RwareEnv(BatchedWarehouseEnv):
         include_state: emit the global ``"state"`` grid (for mixers / centralised critics).
         action_mask: emit ``("agents", "action_mask")``.
         compile_dynamics: ``torch.compile`` the pure step (faster; a few seconds to compile).
+        state_format: ``"grid"`` (the ``[B, 6, H, W]`` uint8 channels) or ``"flat"`` (the same values as one
+            float32 vector ``[B, 6HW]``, what an MLP mixer or critic takes as it is):
+            :class:`~warehouse_marl.envs.interop.StateFormat`.
 
     Attributes:
         replacement_draws: optional callable returning ``[B, G]`` uniforms in ``[0, 1)`` for the
@@ -82,12 +87,16 @@ class RwareEnv(BatchedWarehouseEnv):
 
     stat_keys = STAT_KEYS
     action_enum = Action
+    state_formats = (StateFormat.grid, StateFormat.flat)
 
     def __init__(self, task: str | None = "tiny-2ag", *, num_envs: int = 1, device: str | torch.device = "cpu",
                  seed: int | None = None, include_state: bool = True, action_mask: bool = False,
-                 compile_dynamics: bool = False, **overrides: Any):
+                 compile_dynamics: bool = False, state_format: StateFormat | str = StateFormat.grid,
+                 **overrides: Any):
+        state_format = check_state_format(state_format, self.state_formats, "RWARE")
         config = make_config(task, **overrides)
         super().__init__(num_envs=num_envs, device=device, include_state=include_state, action_mask=action_mask)
+        self.state_format = state_format
         self.task = task
         self.config: WarehouseConfig = config
         self.layout = config.floor_plan
@@ -99,7 +108,8 @@ class RwareEnv(BatchedWarehouseEnv):
             reward_type=config.reward_type, max_steps=config.max_steps,
             max_inactivity_steps=config.max_inactivity_steps,
         )
-        self.observer = ObservationBuilder(
+        builder = FlatStateObservationBuilder if self.state_format == StateFormat.flat else ObservationBuilder
+        self.observer = builder(
             self.geometry, config.n_agents, self.layout.n_shelves, config.msg_bits,
             config.normalised_coordinates, config.image_observation_layers, config.image_observation_directional,
         )
@@ -122,6 +132,9 @@ class RwareEnv(BatchedWarehouseEnv):
 
     # ------------------------------------------------------------------ specs
     def _state_spec(self) -> TensorSpec:
+        if self.state_format == StateFormat.flat:
+            size = len(STATE_CHANNELS) * self.layout.height * self.layout.width
+            return Bounded(0.0, 4.0, shape=(self.num_envs, size), dtype=torch.float32, device=self.device)
         return Bounded(0, 4, shape=(self.num_envs, len(STATE_CHANNELS), self.layout.height, self.layout.width),
                        dtype=torch.uint8, device=self.device)
 
@@ -244,9 +257,10 @@ class RwareEnv(BatchedWarehouseEnv):
         return state_from_tensordict(self.geometry, self.rules, state, self.device)
 
     # ------------------------------------------------------------------ rendering
-    def render(self, env_index: int = 0, cell_size: int = 24) -> np.ndarray:
+    def render(self, env_index: int = 0, cell_size: int = 24, *, mode: str = "rgb_array") -> np.ndarray:
         """An RGB image ``[H * cell_size + 1, W * cell_size + 1, 3]`` uint8 of environment ``env_index``
-        (pure numpy: no pyglet, no display)."""
+        (pure numpy: no pyglet, no display); ``mode`` is for gym/VMAS-style callers: ``"rgb_array"`` only."""
+        check_render_mode(mode)
         one = self._one_env_state(env_index)
         return render_state(self.layout, state_to_tensordict(self.geometry, self.rules, one)[0], cell_size=cell_size)
 

@@ -49,6 +49,14 @@ from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from warehouse_marl.envs.arguments import non_negative_int, one_of, positive_int
+from warehouse_marl.envs.interop import (
+    StateFormat,
+    all_in_one_group,
+    check_render_mode,
+    check_state_format,
+    read_only,
+    stats_keys,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -106,21 +114,32 @@ class UnityWarehouseEnv(EnvBase):
         action_mask: emit ``("agents", "action_mask")`` from the scene's action masks.
         stats: StatsRecorder keys to emit as ``("stats", name)`` per step.
         device: where the output tensors live (Unity's data arrive on the CPU).
+        state_format: ``"flat"``, the only one: the state is the observations concatenated, one float32
+            vector already (accepted so that code written for RWARE's ``state_format="flat"`` runs here too).
+
+    Besides the specs (:mod:`~warehouse_marl.envs.interop`): :attr:`group_map` (the agents' names from
+    TorchRL's ``UnityMLAgentsWrapper``, ``agent_<id>``), :attr:`max_steps`, :attr:`info_keys` (the
+    ``("stats", name)`` keys) and ``render(mode="rgb_array")``, which says why it cannot draw.
     """
+
+    state_formats = (StateFormat.flat,)
 
     def __init__(self, file_name: str | None = None, *, behavior_name: str = PAPER_BEHAVIOR, num_envs: int = 1,
                  worker_id: int = 0, base_port: int | None = None, seed: int = 0, no_graphics: bool = True,
                  time_scale: float = 20.0, timeout_wait: int = 60, max_steps: int = PAPER_MAX_STEPS,
                  reward_signal: str = "both", additional_args: Sequence[str] = (), log_folder: str | None = None,
                  environment_parameters: Mapping[str, float] | None = None, return_state: bool = False,
-                 action_mask: bool = False, stats: Sequence[str] = (), device: str | torch.device = "cpu"):
+                 action_mask: bool = False, stats: Sequence[str] = (), device: str | torch.device = "cpu",
+                 state_format: StateFormat | str = StateFormat.flat):
+        state_format = check_state_format(state_format, self.state_formats, "Unity scenes")
         _check_arguments(file_name=file_name, num_envs=num_envs, worker_id=worker_id, base_port=base_port,
                          time_scale=time_scale, timeout_wait=timeout_wait, max_steps=max_steps,
                          reward_signal=reward_signal)
         mlagents_envs = import_mlagents()
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.file_name, self.behavior_name = file_name, base_behavior_name(behavior_name)
-        self.num_envs, self.max_steps, self.reward_signal = num_envs, max_steps, reward_signal
+        self.num_envs, self._max_steps, self.reward_signal = num_envs, max_steps, reward_signal
+        self.state_format = state_format
         self.return_state, self.use_action_mask = return_state, action_mask
         self.stats = tuple(stats)
         if len(set(self.stats)) != len(self.stats):
@@ -148,6 +167,36 @@ class UnityWarehouseEnv(EnvBase):
         self._last = [None] * num_envs  # each copy's last wrapper output: TorchRL's wrapper re-reads it
         self._holders = 1  # users sharing this env (the Editor's one connection); the last close() closes it
         self._step_count = torch.zeros(num_envs, dtype=torch.long)
+
+    # ------------------------------------------------------------------ what other TorchRL code reads
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """``{"agents": ["agent_<id>", ...]}`` in ML-Agents id order (the group's ``n`` dimension): TorchRL's
+        ``MarlGroupMapType.ALL_IN_ONE_GROUP`` map with the wrapper's agent names (a new dict each call)."""
+        return all_in_one_group(GROUP, self.agent_names)
+
+    @property
+    def max_steps(self) -> int:
+        """Decisions per episode before the adapter truncates it (read-only)."""
+        return self._max_steps
+
+    @max_steps.setter
+    def max_steps(self, value: object) -> None:
+        raise read_only("max_steps", f"build a new env with max_steps={value!r}")
+
+    @property
+    def info_keys(self) -> tuple[tuple[str, str], ...]:
+        """``("stats", name)`` for each of :attr:`stats`: counters in the observation spec, not observations
+        (:mod:`~warehouse_marl.envs.interop`)."""
+        return stats_keys(self.stats)
+
+    def render(self, env_index: int = 0, *, mode: str = "rgb_array"):
+        """Not available: the adapter reads vector sensors only, and ML-Agents sends no frames of a scene
+        (a build run with ``no_graphics=False`` draws in its own window). ``mode`` is checked first."""
+        check_render_mode(mode)
+        raise NotImplementedError("Unity scenes cannot be rendered through the adapter: ML-Agents sends vector "
+                                  "observations only (run the build with no_graphics=False to watch it in its "
+                                  "own window)")
 
     # ------------------------------------------------------------------ layout and specs
     def _read_layout(self) -> None:
@@ -246,7 +295,7 @@ class UnityWarehouseEnv(EnvBase):
         reward = self._gather(self._reward)
         terminated = self._gather(lambda out: self._flag(out, "terminated"))
         truncated = self._gather(lambda out: self._flag(out, "truncated"))
-        out_of_time = (self._step_count >= self.max_steps).view(-1, 1, 1)
+        out_of_time = (self._step_count >= self._max_steps).view(-1, 1, 1)
         truncated = truncated | (out_of_time & ~terminated.any(1, keepdim=True))
         stats = self._read_stats() if self.stats else None
         return self._output(observation, reward, terminated, truncated, stats)

@@ -114,7 +114,8 @@ class UnityFamily(EnvFamily):
             time_scale=settings.time_scale, timeout_wait=settings.timeout_wait, max_steps=settings.max_steps,
             reward_signal=settings.reward_signal, additional_args=list(settings.additional_args),
             log_folder=settings.log_folder, environment_parameters=dict(self.parameters),
-            return_state=False, action_mask=settings.action_mask, stats=self.stats, device=str(device))
+            return_state=False, action_mask=settings.action_mask, stats=self.stats, device=str(device),
+            state_format=settings.state_format)
         if settings.file_name is None:
             self._editor_env = env
         else:
