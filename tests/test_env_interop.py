@@ -220,3 +220,44 @@ def test_the_counters_still_reach_the_trainers_keys(family):
     rollout = env.rollout(4)
     for name in built.stats:
         assert rollout["next", STATS, name].shape == (2, 4, 1) and rollout["next", STATS, name].dtype == torch.int64
+
+
+# ---------------------------------------------------------------------- env.state_format in the apps
+def test_env_state_format_is_a_config_key_that_hydra_checks(tmp_path):
+    from hydra.errors import ConfigCompositionException
+    from training_app import compose_settings
+
+    from warehouse_marl.envs.seam import make_family
+
+    settings = compose_settings("env=easy_corridor", "env.state_format=flat", run_dir=tmp_path / "flat")
+    assert settings.env.state_format is StateFormat.flat
+    env = make_family(settings.env).make(2, seed=0, device="cpu", state=True)
+    assert env.observation_spec["state"].dtype == torch.float32 and len(env.observation_spec["state"].shape) == 2
+    assert compose_settings(run_dir=tmp_path / "default").env.state_format is StateFormat.grid  # RWARE's default
+    with pytest.raises(ConfigCompositionException) as error:
+        compose_settings("env.state_format=flatten", run_dir=tmp_path / "bad")
+    assert "Invalid value 'flatten', expected one of [grid, flat]" in str(error.value.__cause__)
+    continuous = compose_settings("env=continuous_warehouse", "env.state_format=grid", run_dir=tmp_path / "grid")
+    with pytest.raises(ValueError, match=r"state_format='grid' is not available for continuous environments "
+                                         r"\(env.state_format\).*valid choices: \['flat'\]"):
+        make_family(continuous.env)
+
+
+@pytest.mark.parametrize("algo, sizes", [
+    ("qmix", ["algo.batch_size=32", "algo.num_envs=8", "algo.frames_per_batch=80"]),
+    ("mappo", ["algo.num_envs=8", "algo.frames_per_batch=80", "algo.minibatch_size=40"]),
+])
+def test_our_mixer_and_critic_train_on_the_flat_state(algo, sizes, tmp_path):
+    import csv
+
+    from training_app import train_in_process
+
+    final = train_in_process(f"algo={algo}", "env=easy_corridor", "env.state=native", "env.state_format=flat",
+                             "train.total_frames=160", "train.log_interval=80", "train.eval_interval=160",
+                             "train.eval_episodes=2", "train.checkpoint_interval=160", "train.progress_bar=false",
+                             "train.gif=false", *sizes, run_dir=tmp_path)
+    assert {"eval/team_return", "eval/deliveries", "eval/blocked_moves"} <= set(final), "the stats as before"
+    with open(tmp_path / "metrics.csv", newline="") as handle:
+        losses = [float(value) for row in csv.DictReader(handle) for key, value in row.items()
+                  if key.startswith("loss/") and value]
+    assert losses and all(np.isfinite(losses))

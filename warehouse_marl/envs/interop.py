@@ -66,12 +66,13 @@ def check_state_format(value: object, valid: Sequence[StateFormat], owner: str) 
     """``value`` (a :class:`StateFormat` or its name) if ``owner``'s state can take that layout, else a
     ValueError naming the valid ones."""
     names = [choice.value for choice in valid]
+    shown = repr(str(value)) if isinstance(value, str) else repr(value)  # 'grid', not <StateFormat.grid: ...>
     if isinstance(value, str) and value in names:
         return StateFormat(value)
     if isinstance(value, str) and value in StateFormat.__members__:
-        raise ValueError(f"state_format={value!r} is not available for {owner}: its state is a flat vector "
-                         f"already; valid choices: {names}")
-    raise ValueError(f"state_format={value!r} is not valid for {owner}; valid choices: {names}")
+        why = ": its state is a flat vector already" if names == [StateFormat.flat.value] else ""
+        raise ValueError(f"state_format={shown} is not available for {owner}{why}; valid choices: {names}")
+    raise ValueError(f"state_format={shown} is not valid for {owner}; valid choices: {names}")
 
 
 def check_render_mode(mode: object) -> str:
