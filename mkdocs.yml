@@ -47,6 +47,7 @@ nav:
       - MPE and VMAS: environments/mpe-vmas.md
       - Continuous warehouse: environments/continuous.md
       - Unity ML-Agents: environments/unity.md
+      - From other TorchRL code: environments/interop.md
       - Your own environment: environments/custom.md
   - Algorithms and training: algorithms.md
   - The centralised planner: planner.md

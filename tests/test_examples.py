@@ -19,7 +19,9 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 TINY = {"ippo_rware": ["--frames", "200", "--num-envs", "8", "--max-steps", "10", "--minibatch-size", "40",
                        "--eval-episodes", "4"],
         "qmix_rware": ["--frames", "200", "--num-envs", "8", "--max-steps", "10", "--batch-size", "32",
-                       "--eval-episodes", "4"]}
+                       "--eval-episodes", "4"],
+        "torchrl_qmix_external": ["--frames", "200", "--num-envs", "8", "--max-steps", "10", "--batch-size", "32",
+                                  "--eval-episodes", "4"]}
 LEARNED = {"ippo_rware": 2.0, "qmix_rware": 1.0}  # greedy team return per 50-step episode; random play ~0.06
 
 
@@ -54,3 +56,14 @@ def test_example_learns_at_its_default_budget(name):
     result = load_example(name).main([])
     assert result["greedy_return"] >= LEARNED[name], f"{name}: greedy team return {result['greedy_return']:.2f}"
     assert result["greedy_return"] > 5 * max(result["untrained_return"], 0.1)
+
+
+def test_the_external_example_imports_nothing_of_ours_but_the_env_constructor():
+    import ast
+
+    tree = ast.parse((EXAMPLES / "torchrl_qmix_external.py").read_text())
+    ours = [(node.module, [alias.name for alias in node.names]) for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("warehouse_marl")]
+    ours += [(alias.name, []) for node in ast.walk(tree) if isinstance(node, ast.Import)
+             for alias in node.names if alias.name.startswith("warehouse_marl")]
+    assert ours == [("warehouse_marl.envs", ["RwareEnv"])]
