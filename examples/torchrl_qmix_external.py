@@ -13,11 +13,14 @@ and the ``Collector``. What the script reads from the env is what TorchRL's mult
 - the specs, for the sizes of the networks. The ``("stats", ...)`` counters in the observation
   spec (``env.info_keys``) are never fed to a network: every module names its ``in_keys``.
 
-    python examples/torchrl_qmix_external.py                  # the corridor warehouse, 150k frames (~1-2 min)
-    python examples/torchrl_qmix_external.py --frames 20000   # a quick look
+    python examples/torchrl_qmix_external.py                  # the corridor warehouse, 250k frames (~2-6 min)
+    python examples/torchrl_qmix_external.py --frames 20000   # a one-minute look
 
 The problem is the corridor of the learning tests: three shelves, one goal, two agents, 50-step
-episodes, where random play delivers about once in twenty episodes.
+episodes, where random play delivers about once in twenty episodes. TorchRL's ``QMixer`` (one-layer
+hypernetworks) and agents without an id learn it slowly: greedy team return 0.28 after 250k frames
+(seed 1), where ``examples/qmix_rware.py`` with this project's two-layer mixer reaches 4.72 after 300k
+(docs/examples.md).
 """
 
 from __future__ import annotations
@@ -44,12 +47,12 @@ CORRIDOR = "x.x.x\n.....\n..g.."  # x shelf, . highway, g goal
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=150_000, help="environment steps to train on (default 150k)")
+    parser.add_argument("--frames", type=int, default=250_000, help="environment steps to train on (default 250k)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-steps", type=int, default=50, help="episode length (default 50)")
     parser.add_argument("--num-envs", type=int, default=128, help="warehouses stepped at once")
     parser.add_argument("--lr", type=float, default=1e-3)
-    parser.add_argument("--eps-anneal-frames", type=int, default=75_000, help="frames over which ε goes 1 -> 0.05")
+    parser.add_argument("--eps-anneal-frames", type=int, default=120_000, help="frames over which ε goes 1 -> 0.05")
     parser.add_argument("--batch-size", type=int, default=1024, help="transitions per update")
     parser.add_argument("--eval-episodes", type=int, default=64)
     return parser.parse_args(argv)
@@ -87,7 +90,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, float]:
     # 2. Agents: one MLP shared by all, observation [B, n, D] -> Q-values [B, n, A]; the greedy allowed
     #    action and its value; ε-greedy among the allowed actions for collection.
     agents = MultiAgentMLP(n_agent_inputs=obs_size, n_agent_outputs=n_actions, n_agents=n_agents, centralized=False,
-                           share_params=True, depth=2, num_cells=64)
+                           share_params=True, depth=2, num_cells=64, activation_class=torch.nn.ReLU)
     q_network = TensorDictSequential(
         TensorDictModule(agents, in_keys=[key("observation")], out_keys=[key("action_value")]),
         QValueModule(action_space="categorical", action_value_key=key("action_value"),

@@ -30,6 +30,11 @@ movement and message bits, ``msg_bits``) as one flat categorical action;
 :func:`make_family` are the seam; :class:`PlanarSymmetry` is the rotations and mirrors a planar family
 (MPE's ``simple_spread``) declares for replay augmentation.
 
+Every family's env also offers what other TorchRL code reads besides the specs (``group_map``,
+a read-only ``max_steps``, ``render(mode="rgb_array")``, ``state_format``: :class:`StateFormat`, and
+``info_keys``, the ``("stats", ...)`` counters to leave out of a model's inputs):
+:mod:`~warehouse_marl.envs.interop`.
+
 Importing this package registers the shipped families with the seam (the seam itself imports no
 family) and needs only torch, torchrl and tensordict: the PettingZoo adapter (pettingzoo,
 gymnasium), mpe2, vmas and mlagents-envs are imported when first used; GIFs need imageio (with
@@ -39,6 +44,7 @@ Pillow), MP4s the ``video`` extra.
 from warehouse_marl.envs import families  # noqa: F401  (fills the seam's registry: FAMILIES)
 from warehouse_marl.envs.batched import BatchedWarehouseEnv
 from warehouse_marl.envs.factorised_actions import FlattenFactorisedAction
+from warehouse_marl.envs.interop import StateFormat
 from warehouse_marl.envs.keys import MultiAgentKeys
 from warehouse_marl.envs.rware import (
     PARAMETER_NAMES,
@@ -78,6 +84,7 @@ __all__ = [
     "RewardType",
     "RwareEnv",
     "RwareParallelEnv",
+    "StateFormat",
     "WarehouseConfig",
     "make_config",
     "make_family",
