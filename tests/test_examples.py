@@ -21,8 +21,10 @@ TINY = {"ippo_rware": ["--frames", "200", "--num-envs", "8", "--max-steps", "10"
         "qmix_rware": ["--frames", "200", "--num-envs", "8", "--max-steps", "10", "--batch-size", "32",
                        "--eval-episodes", "4"],
         "torchrl_qmix_external": ["--frames", "200", "--num-envs", "8", "--max-steps", "10", "--batch-size", "32",
-                                  "--eval-episodes", "4"]}
-LEARNED = {"ippo_rware": 2.0, "qmix_rware": 1.0}  # greedy team return per 50-step episode; random play ~0.06
+                                  "--eval-episodes", "4"],
+        "torchrl_mappo_external": ["--frames", "200", "--num-envs", "8", "--max-steps", "10", "--minibatch-size",
+                                   "40", "--eval-episodes", "4"]}
+LEARNED = {"ippo_rware": 2.0, "qmix_rware": 1.0, "torchrl_mappo_external": 2.0}  # greedy team return per 50-step episode; random play ~0.06
 
 
 def load_example(name: str):
@@ -58,10 +60,11 @@ def test_example_learns_at_its_default_budget(name):
     assert result["greedy_return"] > 5 * max(result["untrained_return"], 0.1)
 
 
-def test_the_external_example_imports_nothing_of_ours_but_the_env_constructor():
+@pytest.mark.parametrize("name", ["torchrl_qmix_external", "torchrl_mappo_external"])
+def test_the_external_examples_import_nothing_of_ours_but_the_env_constructor(name):
     import ast
 
-    tree = ast.parse((EXAMPLES / "torchrl_qmix_external.py").read_text())
+    tree = ast.parse((EXAMPLES / f"{name}.py").read_text())
     ours = [(node.module, [alias.name for alias in node.names]) for node in ast.walk(tree)
             if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("warehouse_marl")]
     ours += [(alias.name, []) for node in ast.walk(tree) if isinstance(node, ast.Import)
