@@ -8,13 +8,16 @@ import pandas as pd
 import pytest
 import torch
 from tensordict import TensorDict
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.utils import step_mdp
 from training_app import train_in_process
 
 from warehouse_marl.algorithms import build_algorithm
-from warehouse_marl.algorithms.planner import PlannerSettings
+from warehouse_marl.algorithms.planner import DELIVER, RETURN, SHELVES, PlannerSettings
 from warehouse_marl.algorithms.planning import (
     ANTICLOCKWISE,
     CLOCKWISE,
+    FAR,
     LEFT,
     RIGHT,
     Floor,
@@ -142,6 +145,50 @@ def test_the_travel_bound_of_a_hand_computed_warehouse():
     assert bound.per_episode == pytest.approx(100 / bound.cycle_steps)
 
 
+def test_the_vectorised_best_heading_distances_match_the_per_state_estimate():
+    floor = Floor.from_layout(Layout.from_string(DETOUR))
+    for target in (4, 7, 2 * 5 + 1):  # the goal (4, 0), the shelf (2, 1), a highway cell (1, 2)
+        distance = floor.loaded_distance(target)
+        vectorised = floor.loaded_best_heading(distance)
+        for cell in range(floor.n_cells):
+            assert vectorised[cell] == min(min(floor.loaded_estimate(distance, cell, h) for h in range(4)), FAR)
+    # by hand, carrying, to the goal (4, 0) at the best heading: from (0, 0) round the shelves, 10 (the 11 above
+    # less its first turn: start facing down); from
+    # under the shelf (2, 0): out right onto (3, 0), forward = 2; from under (2, 1): out right, forward to (4, 1),
+    # turn up, forward = 4
+    to_goal = floor.loaded_best_heading(floor.loaded_distance(4))
+    assert (to_goal[0], to_goal[2], to_goal[7]) == (10, 2, 4)
+
+
+def test_carriers_never_share_a_drop_cell_and_drop_only_on_free_shelf_cells():
+    base = RwareEnv("scale-8ag", num_envs=1, seed=1)
+    parts = build_algorithm("planner", EnvInfo.from_env(base), PlannerSettings(num_envs=1), None)
+    env, policy = TransformedEnv(base, Compose(*parts.env_transforms())), parts.greedy_policy
+    td, drops, delivered = env.reset(), 0, 0
+    for _ in range(160):
+        td = policy(td)
+        plan, grid = policy.plans[0], td["state"][0].numpy()
+        observation = td["agents", "observation"][0].numpy()
+        cells = (observation[:, 1] * plan.floor.width + observation[:, 0]).round().astype(int)
+        carrying = observation[:, 2] > 0.5
+        standing = grid[SHELVES].reshape(-1) > 0
+        standing[cells[carrying]] = False
+        held = [t.then if t.kind == DELIVER else t.target for t in plan.tasks
+                if t is not None and t.kind in (DELIVER, RETURN) and (t.kind == RETURN or t.then >= 0)]
+        assert len(held) == len(set(held)), f"two carriers hold one drop cell: {sorted(held)}"
+        assert not any(standing[c] or plan.floor.highway[c] for c in held), "a drop cell that is not a free shelf cell"
+        returning = {r: t.target for r, t in enumerate(plan.tasks) if t is not None and t.kind == RETURN}
+        td = env.step(td)
+        after = td["next", "agents", "observation"][0].numpy()
+        dropped = np.flatnonzero(carrying & (after[:, 2] < 0.5))
+        for robot in dropped:  # a shelf lands only on the free shelf cell its carrier held
+            assert returning.get(int(robot)) == cells[robot] and not standing[cells[robot]]
+        drops += len(dropped)
+        delivered += int(td["next", "stats", "deliveries"].sum())
+        td = step_mdp(td)
+    assert delivered > 0 and drops > 0
+
+
 def test_the_planner_refuses_envs_it_cannot_read():
     env = RwareEnv("tiny-2ag", observation_type="image", seed=0)
     with pytest.raises(ValueError, match="FLATTENED"):
@@ -151,6 +198,8 @@ def test_the_planner_refuses_envs_it_cannot_read():
         build_algorithm("planner", EnvInfo.from_env(env), PlannerSettings(), None)
     with pytest.raises(ValueError, match="max_expansions"):
         PlannerSettings(max_expansions=0)
+    with pytest.raises(ValueError, match="goal_weight"):
+        PlannerSettings(goal_weight=-1.0)
 
 
 def test_the_planner_delivers_on_tiny_2ag_through_the_training_app(tmp_path):

@@ -83,6 +83,8 @@ class PlannerSettings(AlgoSettings):
         goal_penalty: steps added to a goal's distance per robot already delivering there (spreads robots
             over the goals).
         stranded_steps: steps without progress after which a robot with a task counts as stranded.
+        goal_weight: weight of a shelf's loaded drive to its nearest goal in the assignment's cost (robot x
+            shelf: the empty drive to the shelf + ``goal_weight`` x that drive).
     """
 
     name: str = "planner"
@@ -92,13 +94,15 @@ class PlannerSettings(AlgoSettings):
     slack: int = 40
     goal_penalty: int = 4
     stranded_steps: int = 50
+    goal_weight: float = 1.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_positive("algo", max_expansions=self.max_expansions, slack=self.slack,
                        stranded_steps=self.stranded_steps)
-        if self.goal_penalty < 0:
-            raise ValueError(f"algo.goal_penalty must be >= 0, got {self.goal_penalty}")
+        for name in ("goal_penalty", "goal_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"algo.{name} must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass
@@ -230,7 +234,7 @@ class WarehousePlan:
         unassigned = list(free)
         if len(waiting):
             costs = np.stack([free_distances(floor, int(cells[r]), int(headings[r]), waiting) for r in free])
-            costs = costs + self._to_goal(waiting)[None, :]
+            costs = costs + self.settings.goal_weight * self._to_goal(waiting)[None, :]
             for row, col in assign(costs.astype(float)):
                 robot = free[row]
                 self._set_task(robot, Task(PICKUP, int(waiting[col])), claimed, delivering)
@@ -269,10 +273,7 @@ class WarehousePlan:
         if cache is None:
             cache = np.full(self.floor.n_cells, FAR, dtype=np.int64)
             for goal in self.floor.goal_cells:
-                distance = self.floor.loaded_distance(int(goal))
-                for cell in self.floor.shelf_cells:
-                    best = min(self.floor.loaded_estimate(distance, int(cell), h) for h in range(4))
-                    cache[cell] = min(cache[cell], best)
+                cache = np.minimum(cache, self.floor.loaded_best_heading(self.floor.loaded_distance(int(goal))))
             self.floor._shelf_to_goal = cache
         return np.minimum(cache[cells], 10 * (self.floor.height + self.floor.width))
 

@@ -142,6 +142,18 @@ class Floor:
                 best = min(best, turns_between(heading, wanted) + 1 + int(distance[out * 4 + wanted]))
         return best
 
+    def loaded_best_heading(self, distance: np.ndarray) -> np.ndarray:
+        """``[C]`` int64: :meth:`loaded_estimate` from every cell at its best heading, given a target's
+        :meth:`loaded_distance` (vectorised over cells: the planner's per-shelf goal distances and the
+        bound read it for every shelf cell at once). A shelf cell's robot drives out to a highway
+        next to it first (1 step, facing it); FAR where the target cannot be reached."""
+        by_state = distance.reshape(self.n_cells, 4).astype(np.int64)
+        best = by_state.min(1)
+        out = np.maximum(self.exits, 0)
+        leaving = np.where(self.exits >= 0, 1 + by_state[out, np.arange(4)[None, :]], FAR).min(1)
+        off_highway = ~self.highway & (best != 0)
+        return np.minimum(np.where(off_highway, leaving, best), FAR)
+
     def free_estimate(self, cell: int, heading: int, target: int) -> int:
         """Exact steps for an *empty* robot (the whole map is open to it) from ``(cell, heading)`` to
         ``target``: the Manhattan distance plus the turns it needs."""
@@ -161,8 +173,9 @@ def _opposite(heading: int) -> int:
     return {UP: DOWN, DOWN: UP, LEFT: RIGHT, RIGHT: LEFT}[heading]
 
 
-def free_distances(floor: Floor, cell: int, heading: int, targets: np.ndarray) -> np.ndarray:
-    """:meth:`Floor.free_estimate` from one state to many ``targets`` at once, ``[len(targets)]``."""
+def free_distances(floor: Floor, cell, heading, targets: np.ndarray) -> np.ndarray:
+    """:meth:`Floor.free_estimate` from one state to many ``targets`` at once, ``[len(targets)]``; ``cell``,
+    ``heading`` and ``targets`` broadcast (``[K, 1]`` states against ``[1, S]`` targets give ``[K, S]``)."""
     dx = floor.x[targets] - floor.x[cell]
     dy = floor.y[targets] - floor.y[cell]
     facing_x = ((heading == RIGHT) & (dx > 0)) | ((heading == LEFT) & (dx < 0))
@@ -433,7 +446,7 @@ def travel_bound(layout: Layout, n_agents: int, requests: int | None = None, epi
     for goal in floor.goal_cells:
         goal = int(goal)
         distance = floor.loaded_distance(goal)
-        steps = np.array([min(floor.loaded_estimate(distance, int(s), h) for h in range(4)) for s in shelves])
+        steps = floor.loaded_best_heading(distance)[shelves]
         closer = steps < to_goal
         to_goal, nearest_goal = np.where(closer, steps, to_goal), np.where(closer, goal, nearest_goal)
         from_goal = dijkstra(forward_graph, unweighted=True, indices=[goal * 4 + h for h in range(4)],
