@@ -13,7 +13,7 @@ from torchrl.envs.utils import step_mdp
 from training_app import train_in_process
 
 from warehouse_marl.algorithms import build_algorithm
-from warehouse_marl.algorithms.planner import DELIVER, RETURN, SHELVES, PlannerSettings
+from warehouse_marl.algorithms.planner import DELIVER, RETURN, SHELVES, PlannerSettings, WarehousePlan
 from warehouse_marl.algorithms.planning import (
     ANTICLOCKWISE,
     CLOCKWISE,
@@ -189,6 +189,18 @@ def test_carriers_never_share_a_drop_cell_and_drop_only_on_free_shelf_cells():
     assert delivered > 0 and drops > 0
 
 
+def test_a_robot_that_cannot_reach_a_goal_is_counted_stranded_after_stranded_steps():
+    # (0, 0) carries a requested shelf, walled in by shelves: no loaded path reaches the goal at (2, 0)
+    layout = Layout.from_string(".xg\nxxx")
+    plan = WarehousePlan(Floor.from_layout(layout), 1, PlannerSettings(stranded_steps=5))
+    shelves = np.array([1, 1, 0, 1, 1, 1], dtype=bool)  # the carried one at (0, 0) included
+    requested = np.array([1, 0, 0, 0, 0, 0], dtype=bool)
+    for step in range(6):  # the first call only records the pose; 5 more without progress strand it
+        assert not plan.stranded[0], step
+        plan.act(np.array([0]), np.array([RIGHT]), np.array([True]), shelves, requested)
+    assert plan.stranded[0] and plan.tasks[0].kind == DELIVER and plan.failed > 0
+
+
 def test_the_planner_refuses_envs_it_cannot_read():
     env = RwareEnv("tiny-2ag", observation_type="image", seed=0)
     with pytest.raises(ValueError, match="FLATTENED"):
@@ -212,5 +224,5 @@ def test_the_planner_delivers_on_tiny_2ag_through_the_training_app(tmp_path):
     assert final["eval/deliveries"] <= bound.per_episode  # the bound is one
     metrics = pd.read_csv(tmp_path / "run" / "metrics.csv")
     stranded = metrics["planner/stranded_fraction"].dropna()
-    assert len(stranded) and (stranded == 0).all()
+    assert len(stranded) and (stranded == 0).all() and (metrics["planner/stranded_robots"].dropna() == 0).all()
     assert (metrics["planner/ms_per_step"].dropna() > 0).all()

@@ -37,9 +37,10 @@ Python; the loop over the ``B`` warehouses of a batch is Python too (planning ti
 with ``B``: evaluate with few envs). ``benchmarks/planner_scale.py`` measures it per rung.
 
 Statistics (``extra_metrics``, logged as ``planner/…`` in each log row, from the collection policy):
-``ms_per_step`` (planning wall time per env-step), ``searches_per_step``, ``failed_searches_per_step``
-and ``stranded_fraction``: the share of robot-episodes in which a robot with a task made no progress
-(same cell, heading and load) for ``stranded_steps`` steps in a row, the planner's deadlocks.
+``ms_per_step`` (planning wall time per env-step), ``searches_per_step``, ``failed_searches_per_step``,
+``stranded_robots`` (the robot-episodes in which a robot with a task made no progress, same cell, heading
+and load, for ``stranded_steps`` steps in a row: the planner's deadlocks) and ``stranded_fraction`` (their
+share of all robot-episodes).
 """
 
 from __future__ import annotations
@@ -84,17 +85,21 @@ class PlannerSettings(AlgoSettings):
             over the goals).
         stranded_steps: steps without progress after which a robot with a task counts as stranded.
         goal_weight: weight of a shelf's loaded drive to its nearest goal in the assignment's cost (robot x
-            shelf: the empty drive to the shelf + ``goal_weight`` x that drive).
+            shelf: the empty drive to the shelf + ``goal_weight`` x that drive). 0 (the default) assigns by
+            the empty drive alone, which delivers more (``docs/planner.md``): over an episode the shelves
+            fetched are close to uniform whatever the weight (each delivery draws a uniform request, and
+            the queue holds only ``n`` of them), so favouring shelves near a goal mostly lengthens the
+            empty drives.
     """
 
     name: str = "planner"
     num_envs: int = 4
     frames_per_batch: int = 400
-    max_expansions: int = 4000
+    max_expansions: int = 12000
     slack: int = 40
     goal_penalty: int = 4
     stranded_steps: int = 50
-    goal_weight: float = 1.0
+    goal_weight: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -234,7 +239,8 @@ class WarehousePlan:
         unassigned = list(free)
         if len(waiting):
             costs = np.stack([free_distances(floor, int(cells[r]), int(headings[r]), waiting) for r in free])
-            costs = costs + self.settings.goal_weight * self._to_goal(waiting)[None, :]
+            if self.settings.goal_weight:
+                costs = costs + self.settings.goal_weight * self._to_goal(waiting)[None, :]
             for row, col in assign(costs.astype(float)):
                 robot = free[row]
                 self._set_task(robot, Task(PICKUP, int(waiting[col])), claimed, delivering)
@@ -368,7 +374,7 @@ class CentralPlanner(TensorDictModuleBase):
         stranded = self.stranded_robots + sum(int(plan.stranded.sum()) for plan in self.plans)
         out = {"planner/ms_per_step": 1000 * self.seconds / steps, "planner/searches_per_step": self.searches / steps,
                "planner/failed_searches_per_step": self.failed / steps,
-               "planner/stranded_fraction": stranded / max(robot_episodes, 1)}
+               "planner/stranded_fraction": stranded / max(robot_episodes, 1), "planner/stranded_robots": float(stranded)}
         self.reset_counters()
         for plan in self.plans:
             plan.stranded[:] = False
