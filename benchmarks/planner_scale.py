@@ -77,8 +77,7 @@ def measure(task: str, episodes: int, num_envs: int, seed: int = 0) -> dict:
     wall = time.perf_counter() - started
     legs = cycle_legs(torch.cat(rollouts, 0), Floor.from_layout(task_layout(task)))
     counted = (episodes // num_envs or 1) * num_envs
-    policy.forward(env.reset())  # closes the last episodes' stranding counts
-    stats = policy.counters()
+    stats = policy.counters()  # the last episode's plans are still running: counted once, as they stand
     params = task_parameters(task)
     bound = travel_bound(task_layout(task), params["n_agents"], params["request_queue_size"], steps)
     per_episode = deliveries / counted

@@ -78,6 +78,16 @@ def test_a_single_robot_plan_is_the_bfs_shortest_path():
             assert len(path) - 1 == bfs_steps(floor, (cell, heading), goal, carrying)
 
 
+def test_a_carrier_that_starts_on_its_goal_stays_a_step_there_before_leaving():
+    floor = Floor.from_layout(Layout.from_string(DETOUR))
+    start = (4, LEFT)  # on the goal (4, 0), facing left; then to the shelf cell (2, 0)
+    # by hand: forward, forward = 2 steps; but RWARE delivers at the end of a step on the goal, so a carrier whose
+    # shelf was requested while it stood there must first spend a step on it: wait, forward, forward = 3
+    passing = plan_path(floor, Reservations(), 0, start, 0, [4, 2], True, 4000, 40).path
+    staying = plan_path(floor, Reservations(), 0, start, 0, [4, 2], True, 4000, 40, step_on_first=True).path
+    assert len(passing) - 1 == 2 and len(staying) - 1 == 3 and staying[1][0] == 4
+
+
 # A loaded corridor (row 1) with one bay below its middle.
 CORRIDOR = """
 xxxxxxxxx

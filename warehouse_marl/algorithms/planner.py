@@ -326,7 +326,7 @@ class WarehousePlan:
         task = self.tasks[robot]
         waypoints = [task.target, task.then] if task.kind == DELIVER and task.then >= 0 else [task.target]
         result = plan_path(self.floor, table, robot, (cell, heading), self.time, waypoints, loaded,
-                           settings.max_expansions, settings.slack)
+                           settings.max_expansions, settings.slack, step_on_first=task.kind == DELIVER)
         if result.path is None:
             self.failed += 1
             table.restore(robot, saved)  # keep the old path (or park): the others were planned around it

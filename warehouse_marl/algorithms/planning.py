@@ -283,7 +283,8 @@ class SearchResult:
 
 
 def plan_path(floor: Floor, table: Reservations, robot: int, start: tuple[int, int], start_time: int,
-              waypoints: list[int], loaded: bool, max_expansions: int, slack: int) -> SearchResult:
+              waypoints: list[int], loaded: bool, max_expansions: int, slack: int,
+              step_on_first: bool = False) -> SearchResult:
     """Cooperative A* over ``(cell, heading, time, leg)`` for one robot against the reservation ``table``:
     through ``waypoints`` in order (e.g. a goal, then the shelf cell the delivered shelf goes back to),
     ending where the robot can park (nobody else reserves the last waypoint from its arrival on).
@@ -293,7 +294,10 @@ def plan_path(floor: Floor, table: Reservations, robot: int, start: tuple[int, i
     plus the remaining legs', so without conflicts A* walks straight down a shortest path
     (``O(path length)`` expansions) and only conflicts cost more. The search gives up after
     ``max_expansions`` expansions, or beyond ``slack`` steps more than the conflict-free travel time. A
-    loaded robot drives only on the highways, its start cell and its waypoints.
+    loaded robot drives only on the highways, its start cell and its waypoints. A waypoint the robot
+    starts on counts as passed, unless ``step_on_first``: then the first waypoint is passed only by being
+    on it after a step (a requested shelf is delivered at the end of a step on a goal, so a carrier that
+    starts on its goal must stay a step there or come back).
     """
     start_cell, start_heading = start
     if loaded:
@@ -332,7 +336,7 @@ def plan_path(floor: Floor, table: Reservations, robot: int, start: tuple[int, i
         return parked is not None and parked[0] != robot and parked[1] <= t
 
     start_leg = 0
-    while start_leg < last and waypoints[start_leg] == start_cell:
+    while start_leg < last and waypoints[start_leg] == start_cell and not (step_on_first and start_leg == 0):
         start_leg += 1
     start_node = (start_cell, start_heading, start_time, start_leg)
     parents = {start_node: None}
