@@ -112,7 +112,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| `{r['task']}` | {r['robots']} | {r['episodes']} | {r['per_episode']:.1f} | {r['per_robot_step']:.4f} | "
-              f"{r['bound']:.4f} | {100 * r['fraction']:.0f} % | {100 * r['stranded']:.1f} % | {r['searches']:.2f} | "
+              f"{r['bound']:.4f} | {100 * r['fraction']:.1f} % | {100 * r['stranded']:.1f} % | {r['searches']:.2f} | "
               f"{r['ms_per_step']:.1f} |")
     print("\n| task | delivery leg (alone) | return leg (alone) | empty leg (alone) | robot-steps per delivery |")
     print("|---|---|---|---|---|")

@@ -14,11 +14,13 @@ What it reads (the full state, from the TensorDict the loop already carries; no 
 What it does each step, per warehouse (:mod:`~warehouse_marl.algorithms.planning` holds the search):
 
 1. tasks from the state: a robot carrying a requested shelf delivers it to a goal (the nearest, plus a
-   penalty per robot already heading there); a robot carrying an unrequested shelf (just delivered)
-   takes it back to the free shelf cell nearest to it; the robots left free are assigned the
+   penalty per robot already heading there) and then takes it back to a free shelf cell it holds from
+   the pick-up on (in practice the cell it came from: a shelf cell is free only while its shelf is
+   carried, and each carrier holds one), in one search; the robots left free are assigned the
    unclaimed requested shelves by minimum total travel (``scipy.optimize.linear_sum_assignment`` on
-   robots x shelves: the empty drive there plus the loaded drive on to the nearest goal); a free robot
-   without a shelf that stands on a highway drives off it (under a standing shelf) to clear the way;
+   robots x shelves: the empty drive there, plus ``goal_weight`` x the loaded drive on to the nearest
+   goal, 0 by default); a free robot without a shelf that stands on a highway drives off it (under a
+   standing shelf) to clear the way;
 2. paths: cooperative A* over (cell, heading, time) against a space-time reservation table (vertices,
    swaps, and a *park* at every path's end), robots planned one by one, those carrying first. A robot
    is replanned only when its task changes or its last search failed (retried every step), so a step
