@@ -8,13 +8,16 @@ import pandas as pd
 import pytest
 import torch
 from tensordict import TensorDict
+from torchrl.envs import Compose, TransformedEnv
+from torchrl.envs.utils import step_mdp
 from training_app import train_in_process
 
 from warehouse_marl.algorithms import build_algorithm
-from warehouse_marl.algorithms.planner import PlannerSettings
+from warehouse_marl.algorithms.planner import DELIVER, RETURN, SHELVES, PlannerSettings, WarehousePlan
 from warehouse_marl.algorithms.planning import (
     ANTICLOCKWISE,
     CLOCKWISE,
+    FAR,
     LEFT,
     RIGHT,
     Floor,
@@ -73,6 +76,16 @@ def test_a_single_robot_plan_is_the_bfs_shortest_path():
                 continue
             path = plan_path(floor, Reservations(), 0, (cell, heading), 0, [goal], carrying, 4000, 40).path
             assert len(path) - 1 == bfs_steps(floor, (cell, heading), goal, carrying)
+
+
+def test_a_carrier_that_starts_on_its_goal_stays_a_step_there_before_leaving():
+    floor = Floor.from_layout(Layout.from_string(DETOUR))
+    start = (4, LEFT)  # on the goal (4, 0), facing left; then to the shelf cell (2, 0)
+    # by hand: forward, forward = 2 steps; but RWARE delivers at the end of a step on the goal, so a carrier whose
+    # shelf was requested while it stood there must first spend a step on it: wait, forward, forward = 3
+    passing = plan_path(floor, Reservations(), 0, start, 0, [4, 2], True, 4000, 40).path
+    staying = plan_path(floor, Reservations(), 0, start, 0, [4, 2], True, 4000, 40, step_on_first=True).path
+    assert len(passing) - 1 == 2 and len(staying) - 1 == 3 and staying[1][0] == 4
 
 
 # A loaded corridor (row 1) with one bay below its middle.
@@ -142,6 +155,62 @@ def test_the_travel_bound_of_a_hand_computed_warehouse():
     assert bound.per_episode == pytest.approx(100 / bound.cycle_steps)
 
 
+def test_the_vectorised_best_heading_distances_match_the_per_state_estimate():
+    floor = Floor.from_layout(Layout.from_string(DETOUR))
+    for target in (4, 7, 2 * 5 + 1):  # the goal (4, 0), the shelf (2, 1), a highway cell (1, 2)
+        distance = floor.loaded_distance(target)
+        vectorised = floor.loaded_best_heading(distance)
+        for cell in range(floor.n_cells):
+            assert vectorised[cell] == min(min(floor.loaded_estimate(distance, cell, h) for h in range(4)), FAR)
+    # by hand, carrying, to the goal (4, 0) at the best heading: from (0, 0) round the shelves, 10 (the 11 above
+    # less its first turn: start facing down); from
+    # under the shelf (2, 0): out right onto (3, 0), forward = 2; from under (2, 1): out right, forward to (4, 1),
+    # turn up, forward = 4
+    to_goal = floor.loaded_best_heading(floor.loaded_distance(4))
+    assert (to_goal[0], to_goal[2], to_goal[7]) == (10, 2, 4)
+
+
+def test_carriers_never_share_a_drop_cell_and_drop_only_on_free_shelf_cells():
+    base = RwareEnv("scale-8ag", num_envs=1, seed=1)
+    parts = build_algorithm("planner", EnvInfo.from_env(base), PlannerSettings(num_envs=1), None)
+    env, policy = TransformedEnv(base, Compose(*parts.env_transforms())), parts.greedy_policy
+    td, drops, delivered = env.reset(), 0, 0
+    for _ in range(160):
+        td = policy(td)
+        plan, grid = policy.plans[0], td["state"][0].numpy()
+        observation = td["agents", "observation"][0].numpy()
+        cells = (observation[:, 1] * plan.floor.width + observation[:, 0]).round().astype(int)
+        carrying = observation[:, 2] > 0.5
+        standing = grid[SHELVES].reshape(-1) > 0
+        standing[cells[carrying]] = False
+        held = [t.then if t.kind == DELIVER else t.target for t in plan.tasks
+                if t is not None and t.kind in (DELIVER, RETURN) and (t.kind == RETURN or t.then >= 0)]
+        assert len(held) == len(set(held)), f"two carriers hold one drop cell: {sorted(held)}"
+        assert not any(standing[c] or plan.floor.highway[c] for c in held), "a drop cell that is not a free shelf cell"
+        returning = {r: t.target for r, t in enumerate(plan.tasks) if t is not None and t.kind == RETURN}
+        td = env.step(td)
+        after = td["next", "agents", "observation"][0].numpy()
+        dropped = np.flatnonzero(carrying & (after[:, 2] < 0.5))
+        for robot in dropped:  # a shelf lands only on the free shelf cell its carrier held
+            assert returning.get(int(robot)) == cells[robot] and not standing[cells[robot]]
+        drops += len(dropped)
+        delivered += int(td["next", "stats", "deliveries"].sum())
+        td = step_mdp(td)
+    assert delivered > 0 and drops > 0
+
+
+def test_a_robot_that_cannot_reach_a_goal_is_counted_stranded_after_stranded_steps():
+    # (0, 0) carries a requested shelf, walled in by shelves: no loaded path reaches the goal at (2, 0)
+    layout = Layout.from_string(".xg\nxxx")
+    plan = WarehousePlan(Floor.from_layout(layout), 1, PlannerSettings(stranded_steps=5))
+    shelves = np.array([1, 1, 0, 1, 1, 1], dtype=bool)  # the carried one at (0, 0) included
+    requested = np.array([1, 0, 0, 0, 0, 0], dtype=bool)
+    for step in range(6):  # the first call only records the pose; 5 more without progress strand it
+        assert not plan.stranded[0], step
+        plan.act(np.array([0]), np.array([RIGHT]), np.array([True]), shelves, requested)
+    assert plan.stranded[0] and plan.tasks[0].kind == DELIVER and plan.failed > 0
+
+
 def test_the_planner_refuses_envs_it_cannot_read():
     env = RwareEnv("tiny-2ag", observation_type="image", seed=0)
     with pytest.raises(ValueError, match="FLATTENED"):
@@ -151,6 +220,8 @@ def test_the_planner_refuses_envs_it_cannot_read():
         build_algorithm("planner", EnvInfo.from_env(env), PlannerSettings(), None)
     with pytest.raises(ValueError, match="max_expansions"):
         PlannerSettings(max_expansions=0)
+    with pytest.raises(ValueError, match="goal_weight"):
+        PlannerSettings(goal_weight=-1.0)
 
 
 def test_the_planner_delivers_on_tiny_2ag_through_the_training_app(tmp_path):
@@ -163,5 +234,5 @@ def test_the_planner_delivers_on_tiny_2ag_through_the_training_app(tmp_path):
     assert final["eval/deliveries"] <= bound.per_episode  # the bound is one
     metrics = pd.read_csv(tmp_path / "run" / "metrics.csv")
     stranded = metrics["planner/stranded_fraction"].dropna()
-    assert len(stranded) and (stranded == 0).all()
+    assert len(stranded) and (stranded == 0).all() and (metrics["planner/stranded_robots"].dropna() == 0).all()
     assert (metrics["planner/ms_per_step"].dropna() > 0).all()

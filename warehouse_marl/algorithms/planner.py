@@ -14,11 +14,13 @@ What it reads (the full state, from the TensorDict the loop already carries; no 
 What it does each step, per warehouse (:mod:`~warehouse_marl.algorithms.planning` holds the search):
 
 1. tasks from the state: a robot carrying a requested shelf delivers it to a goal (the nearest, plus a
-   penalty per robot already heading there); a robot carrying an unrequested shelf (just delivered)
-   takes it back to the free shelf cell nearest to it; the robots left free are assigned the
+   penalty per robot already heading there) and then takes it back to a free shelf cell it holds from
+   the pick-up on (in practice the cell it came from: a shelf cell is free only while its shelf is
+   carried, and each carrier holds one), in one search; the robots left free are assigned the
    unclaimed requested shelves by minimum total travel (``scipy.optimize.linear_sum_assignment`` on
-   robots x shelves: the empty drive there plus the loaded drive on to the nearest goal); a free robot
-   without a shelf that stands on a highway drives off it (under a standing shelf) to clear the way;
+   robots x shelves: the empty drive there, plus ``goal_weight`` x the loaded drive on to the nearest
+   goal, 0 by default); a free robot without a shelf that stands on a highway drives off it (under a
+   standing shelf) to clear the way;
 2. paths: cooperative A* over (cell, heading, time) against a space-time reservation table (vertices,
    swaps, and a *park* at every path's end), robots planned one by one, those carrying first. A robot
    is replanned only when its task changes or its last search failed (retried every step), so a step
@@ -37,9 +39,10 @@ Python; the loop over the ``B`` warehouses of a batch is Python too (planning ti
 with ``B``: evaluate with few envs). ``benchmarks/planner_scale.py`` measures it per rung.
 
 Statistics (``extra_metrics``, logged as ``planner/…`` in each log row, from the collection policy):
-``ms_per_step`` (planning wall time per env-step), ``searches_per_step``, ``failed_searches_per_step``
-and ``stranded_fraction``: the share of robot-episodes in which a robot with a task made no progress
-(same cell, heading and load) for ``stranded_steps`` steps in a row, the planner's deadlocks.
+``ms_per_step`` (planning wall time per env-step), ``searches_per_step``, ``failed_searches_per_step``,
+``stranded_robots`` (the robot-episodes in which a robot with a task made no progress, same cell, heading
+and load, for ``stranded_steps`` steps in a row: the planner's deadlocks) and ``stranded_fraction`` (their
+share of all robot-episodes).
 """
 
 from __future__ import annotations
@@ -83,22 +86,30 @@ class PlannerSettings(AlgoSettings):
         goal_penalty: steps added to a goal's distance per robot already delivering there (spreads robots
             over the goals).
         stranded_steps: steps without progress after which a robot with a task counts as stranded.
+        goal_weight: weight of a shelf's loaded drive to its nearest goal in the assignment's cost (robot x
+            shelf: the empty drive to the shelf + ``goal_weight`` x that drive). 0 (the default) assigns by
+            the empty drive alone, which delivers more (``docs/planner.md``): over an episode the shelves
+            fetched are close to uniform whatever the weight (each delivery draws a uniform request, and
+            the queue holds only ``n`` of them), so favouring shelves near a goal mostly lengthens the
+            empty drives.
     """
 
     name: str = "planner"
     num_envs: int = 4
     frames_per_batch: int = 400
-    max_expansions: int = 4000
+    max_expansions: int = 12000
     slack: int = 40
     goal_penalty: int = 4
     stranded_steps: int = 50
+    goal_weight: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         check_positive("algo", max_expansions=self.max_expansions, slack=self.slack,
                        stranded_steps=self.stranded_steps)
-        if self.goal_penalty < 0:
-            raise ValueError(f"algo.goal_penalty must be >= 0, got {self.goal_penalty}")
+        for name in ("goal_penalty", "goal_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"algo.{name} must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass
@@ -230,7 +241,8 @@ class WarehousePlan:
         unassigned = list(free)
         if len(waiting):
             costs = np.stack([free_distances(floor, int(cells[r]), int(headings[r]), waiting) for r in free])
-            costs = costs + self._to_goal(waiting)[None, :]
+            if self.settings.goal_weight:
+                costs = costs + self.settings.goal_weight * self._to_goal(waiting)[None, :]
             for row, col in assign(costs.astype(float)):
                 robot = free[row]
                 self._set_task(robot, Task(PICKUP, int(waiting[col])), claimed, delivering)
@@ -269,10 +281,7 @@ class WarehousePlan:
         if cache is None:
             cache = np.full(self.floor.n_cells, FAR, dtype=np.int64)
             for goal in self.floor.goal_cells:
-                distance = self.floor.loaded_distance(int(goal))
-                for cell in self.floor.shelf_cells:
-                    best = min(self.floor.loaded_estimate(distance, int(cell), h) for h in range(4))
-                    cache[cell] = min(cache[cell], best)
+                cache = np.minimum(cache, self.floor.loaded_best_heading(self.floor.loaded_distance(int(goal))))
             self.floor._shelf_to_goal = cache
         return np.minimum(cache[cells], 10 * (self.floor.height + self.floor.width))
 
@@ -319,7 +328,7 @@ class WarehousePlan:
         task = self.tasks[robot]
         waypoints = [task.target, task.then] if task.kind == DELIVER and task.then >= 0 else [task.target]
         result = plan_path(self.floor, table, robot, (cell, heading), self.time, waypoints, loaded,
-                           settings.max_expansions, settings.slack)
+                           settings.max_expansions, settings.slack, step_on_first=task.kind == DELIVER)
         if result.path is None:
             self.failed += 1
             table.restore(robot, saved)  # keep the old path (or park): the others were planned around it
@@ -367,7 +376,7 @@ class CentralPlanner(TensorDictModuleBase):
         stranded = self.stranded_robots + sum(int(plan.stranded.sum()) for plan in self.plans)
         out = {"planner/ms_per_step": 1000 * self.seconds / steps, "planner/searches_per_step": self.searches / steps,
                "planner/failed_searches_per_step": self.failed / steps,
-               "planner/stranded_fraction": stranded / max(robot_episodes, 1)}
+               "planner/stranded_fraction": stranded / max(robot_episodes, 1), "planner/stranded_robots": float(stranded)}
         self.reset_counters()
         for plan in self.plans:
             plan.stranded[:] = False
