@@ -34,6 +34,9 @@ def test_the_committed_results_export_as_valid_marl_eval_json(tmp_path):
     # length, budget or number of evaluations are split and named by what differs
     tiny = data["rware"]
     assert "tiny-2ag_100steps_4992000frames" in tiny and "tiny-2ag_500steps_20480000frames" in tiny
+    for record in exported:  # the evaluations in order: step_0, step_1, ... at increasing frame counts
+        counts = [record[f"step_{i}"]["step_count"] for i in range(len(record) - 1)]
+        assert counts and all(later > earlier for earlier, later in zip(counts, counts[1:]))
     finals = sorted(round(r.final_return, 6) for r in runs)
     assert finals == sorted(round(record["absolute_metrics"]["return"][0], 6) for record in exported)
 

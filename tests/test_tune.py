@@ -111,6 +111,42 @@ def test_a_study_name_existing_with_another_search_space_is_refused(tmp_path):
         open_study(parse_search(changed), open_storage(url, settings), eval_interval=640, worker=0)
 
 
+def _tune_config(tmp_path: Path, overrides: list[str], params: dict):
+    """The tune app's composed config (what each worker of ``warehouse-marl-tune search=quick`` gets),
+    with ``params`` merged into its search space (its keys hold dots, which command-line overrides split)."""
+    from hydra import compose, initialize_config_module
+    from omegaconf import open_dict
+
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        cfg = compose(config_name="tune", overrides=["search=quick", f"tune.dir={tmp_path / 'quick'}", *overrides])
+    with open_dict(cfg):
+        for key, spec in params.items():
+            cfg.search.params[key] = {**cfg.search.params.get(key, {}), **spec}
+    return cfg
+
+
+@pytest.mark.parametrize("overrides, params, message", [
+    ([], {"algo.lrr": {"type": "float", "low": 0.1, "high": 0.2}}, "no key 'algo.lrr'"),
+    ([], {"algo.epochs": {"low": 4, "high": 4}}, r"range \[4, 4\] is empty"),
+    (["tune.storage=sqlite:////no/such/directory/quick.db"], {}, "cannot be opened"),
+    ([], {"algo.lr": {"high": 0.5}}, "exists in the storage with another search"),
+], ids=["unknown key", "empty range", "storage", "another search"])
+def test_the_app_refuses_a_bad_search_before_any_trial_runs(tmp_path, overrides, params, message):
+    """Each refusal of the issue's list through a worker of the app (tune_worker, what the command runs):
+    the error names the problem, and no trial has started (no trial directory, nothing asked of the study)."""
+    from warehouse_marl.tune import storage_url, tune_worker
+
+    default = TuneSettings(dir=str(tmp_path / "quick"))  # the default storage, tuning/quick.db
+    url = storage_url(default, parse_search(quick_search()))
+    if message.startswith("exists"):  # the study of that name, made by the shipped search
+        open_study(parse_search(quick_search()), open_storage(url, default), eval_interval=640, worker=0)
+    with pytest.raises(TuneError, match=message):
+        tune_worker(_tune_config(tmp_path, overrides, params))
+    assert not (tmp_path / "quick" / "tuning" / "trials").exists()
+    if Path(url[len("sqlite:///"):]).exists():
+        assert optuna.load_study(study_name="quick", storage=url).trials == []
+
+
 def test_a_dead_workers_trial_is_failed_and_queued_again_and_a_live_ones_is_left(tmp_path):
     url = f"sqlite:///{tmp_path / 'quick.db'}"
     settings = TuneSettings(storage=url, max_retry=1)
@@ -155,6 +191,56 @@ def test_the_winners_experiment_composes_and_trains(tmp_path):
     with pytest.raises(TuneError, match="was not written by warehouse-marl-tune"):
         export_experiment(search, best, groups, TuneSettings(export_dir=str(tmp_path / "experiment")))
     assert path.read_text() == "# my own experiment\n"
+
+
+def assert_pruned_trials_kept(study, pruner: str) -> list:
+    """At least one trial of ``study`` was pruned, and each pruned trial's run directory is kept and marked
+    pruned in its trial.json at the frame count it stopped at, its metrics.csv kept and nothing saved as
+    final (it stopped at once, before a final evaluation). Returns the pruned trials."""
+    pruned = [t for t in study.trials if t.state == optuna.trial.TrialState.PRUNED]
+    assert pruned, f"{pruner} stopped no trial"
+    for trial in pruned:
+        run_dir = Path(trial.user_attrs["run_dir"])
+        record = json.loads((run_dir / "trial.json").read_text())
+        assert record["state"] == "pruned" and record["frames"] == trial.last_step
+        assert (run_dir / "metrics.csv").is_file()
+        assert not (run_dir / "checkpoints" / "last.pt").exists()
+    return pruned
+
+
+def test_hyperband_prunes_a_trial_below_the_first_at_the_first_rung_and_keeps_its_directory(tmp_path):
+    """A real two-trial search with the Hyperband pruner (one worker, in this process): trials of 1280
+    frames, evaluated at 640, so Hyperband (reduction factor 3) has one bracket whose rung is at 640
+    frames. The first trial learns (lr 3e-3) and completes; the second (lr 0.1, which wrecks IPPO on
+    simple_spread) is below it at 640 frames and is pruned there. The first trial's rung value is
+    recorded only because the pruner knows the trials' budget from the start: with Optuna's "auto" budget
+    Hyperband records nothing until a trial completes, and the second trial would have been compared with
+    itself alone."""
+    from warehouse_marl.tune import Worker
+
+    node = quick_search()
+    node.trials = 2
+    node.overrides.append("train.total_frames=1280")
+    node.pruner = {"name": "hyperband", "min_frames": None, "reduction_factor": 3}  # min_frames: the eval interval
+    search = parse_search(node)
+    worker = Worker(search, TuneSettings(dir=str(tmp_path / "quick")), check_search(search))
+    for lr in (3e-3, 0.1):
+        worker.study.enqueue_trial({"algo.lr": lr, "algo.epochs": 2})
+    worker.run_search()
+    learned, wrecked = worker.study.trials
+    assert learned.state == optuna.trial.TrialState.COMPLETE
+    assert [t.number for t in assert_pruned_trials_kept(worker.study, "Hyperband")] == [wrecked.number]
+    assert wrecked.last_step == 640 and wrecked.intermediate_values[640] < learned.intermediate_values[640]
+
+
+def test_a_hyperband_rung_at_or_beyond_the_trials_budget_is_refused():
+    node = quick_search()
+    node.pruner = {"name": "hyperband", "min_frames": 3200, "reduction_factor": 3}
+    with pytest.raises(TuneError, match=r"min_frames=3200 .* must be below the trials' train.total_frames=3200"):
+        check_search(parse_search(node))
+    node.pruner = {"name": "hyperband", "min_frames": 640, "reduction_factor": 1}
+    with pytest.raises(TuneError, match="reduction_factor >= 2"):
+        parse_search(node)
 
 
 # ------------------------------------------------------------------------------------------ learning tier
@@ -206,12 +292,7 @@ def test_two_workers_search_prune_survive_a_kill_and_the_rerun_finishes(tmp_path
     assert optuna.trial.TrialState.RUNNING not in states and optuna.trial.TrialState.WAITING not in states
     assert sum(s in (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED) for s in states) >= 6
     assert study.trials[killed.number].state == optuna.trial.TrialState.FAIL
-    pruned = [t for t in study.trials if t.state == optuna.trial.TrialState.PRUNED]
-    assert pruned, "the median pruner stopped no trial"
-    pruned_dir = Path(pruned[0].user_attrs["run_dir"])
-    record = json.loads((pruned_dir / "trial.json").read_text())
-    assert record["state"] == "pruned" and (pruned_dir / "metrics.csv").is_file()
-    assert not (pruned_dir / "checkpoints" / "last.pt").exists()  # stopped at once: no final evaluation, no save
+    assert_pruned_trials_kept(study, "the median pruner")
 
     summary = json.loads((tmp_path / "studies" / "quick" / "tuning" / "summary.json").read_text())
     assert {c["number"] for c in summary["candidates"]} == {-1, summary["winner"]}

@@ -178,6 +178,9 @@ def parse_search(node: DictConfig) -> Search:
               **(values.get("pruner") or {})}
     if pruner["name"] not in PRUNERS:
         raise TuneError(f"search.pruner.name={pruner['name']!r}; valid choices: {list(PRUNERS)}")
+    if int(pruner["reduction_factor"]) < 2 or (pruner["min_frames"] is not None and int(pruner["min_frames"]) < 1):
+        raise TuneError(f"search.pruner needs reduction_factor >= 2 and min_frames >= 1 (or null: the evaluation "
+                        f"interval), got reduction_factor={pruner['reduction_factor']} min_frames={pruner['min_frames']}")
     sampler = {"seed": 0, "startup_trials": 10, **(values.get("sampler") or {})}
     rerun = {"top_k": 3, "seeds": [100, 101, 102], "frames": None, "baseline": True, **(values.get("rerun") or {})}
     if int(rerun["top_k"]) < 1 or not rerun["seeds"] or len(set(rerun["seeds"])) != len(rerun["seeds"]):
@@ -306,7 +309,8 @@ def group_options(group: str) -> list[str]:
 def check_search(search: Search) -> set[str]:
     """Compose the training config as every trial will: refuse a key that does not exist (naming the
     valid keys and the closest), a group option that does not exist, and a bound or choice the run's
-    checks refuse. Returns the config groups among the overrides' and parameters' keys."""
+    checks refuse, and a Hyperband rung at or past the trials' budget. Returns the config groups among the
+    overrides' and parameters' keys."""
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
@@ -314,6 +318,10 @@ def check_search(search: Search) -> set[str]:
         base = compose_run([*search.overrides, "run_dir=."])
     except (HydraException, OmegaConfBaseException) as error:
         raise TuneError(f"search.overrides {list(search.overrides)} do not compose: {_first_line(error)}") from None
+    min_frames = search.pruner["min_frames"] or base.train.eval_interval
+    if search.pruner["name"] == "hyperband" and int(min_frames) >= int(base.train.total_frames):
+        raise TuneError(f"search.pruner.min_frames={min_frames} (null: train.eval_interval) must be below the "
+                        f"trials' train.total_frames={base.train.total_frames}, or Hyperband has no rung to prune at")
     groups = set(base.hydra.runtime.choices)
     for param in search.params:
         context = [f"{key}={_override_text(values[0])}" for key, values in param.when]
@@ -415,8 +423,12 @@ def _hide_password(url: str) -> str:
     return f"{scheme}://{credentials.split(':')[0]}:***@{tail}" if ":" in credentials else url
 
 
-def make_pruner(search: Search, eval_interval: int):
-    """Median or Hyperband pruning on the trial's greedy evaluations; steps are frames."""
+def make_pruner(search: Search, eval_interval: int, total_frames: int | None = None):
+    """Median or Hyperband pruning on the trial's greedy evaluations; steps are frames.
+
+    Hyperband's largest resource is the trials' ``total_frames`` where known: left to Optuna's "auto"
+    it is only set once a trial has completed, and until then Hyperband records no rung values, so the
+    trials running before the first completion (every worker's first) would be compared with nothing."""
     import optuna
 
     spec = search.pruner
@@ -426,10 +438,12 @@ def make_pruner(search: Search, eval_interval: int):
         return optuna.pruners.MedianPruner(n_startup_trials=int(spec["startup_trials"]),
                                            n_warmup_steps=int(spec["warmup_frames"]))
     return optuna.pruners.HyperbandPruner(min_resource=int(spec["min_frames"] or eval_interval),
+                                          max_resource="auto" if total_frames is None else int(total_frames),
                                           reduction_factor=int(spec["reduction_factor"]))
 
 
-def open_study(search: Search, storage, eval_interval: int, worker: int, name: str | None = None):
+def open_study(search: Search, storage, eval_interval: int, worker: int, name: str | None = None,
+               total_frames: int | None = None):
     """Create or load the study; refuse one of that name made for another search (space, overrides,
     objective), naming the differences."""
     import optuna
@@ -437,7 +451,8 @@ def open_study(search: Search, storage, eval_interval: int, worker: int, name: s
     sampler = optuna.samplers.TPESampler(seed=int(search.sampler["seed"]) + worker,
                                          n_startup_trials=int(search.sampler["startup_trials"]))
     study = optuna.create_study(storage=storage, study_name=name or search.name, direction=search.direction,
-                                sampler=sampler, pruner=make_pruner(search, eval_interval), load_if_exists=True)
+                                sampler=sampler, pruner=make_pruner(search, eval_interval, total_frames),
+                                load_if_exists=True)
     recorded = study.user_attrs.get("search")
     mine = search.fingerprint()
     if recorded is None:
@@ -618,7 +633,8 @@ class Worker:
         self.storage = open_storage(self.url, self.tune)
         base = compose_run([*self.search.overrides, "run_dir=."])
         self.eval_interval = int(base.train.eval_interval)
-        self.study = open_study(self.search, self.storage, self.eval_interval, self.tune.worker)
+        self.study = open_study(self.search, self.storage, self.eval_interval, self.tune.worker,
+                                total_frames=int(base.train.total_frames))
         self.rerun_study = open_study(self.search, self.storage, self.eval_interval, self.tune.worker,
                                       name=self.search.name + RERUN_SUFFIX)
 
