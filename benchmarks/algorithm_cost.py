@@ -70,24 +70,29 @@ def measure(name: str, batches: int, threads: int) -> dict[str, float]:
     warmup = -(-seq_len // (fpb // algo.num_envs)) + 1  # every stream holds a window, then one batch of updates
     collector = Collector(trainer.env, trainer.parts.collection_policy, frames_per_batch=fpb,
                           total_frames=fpb * (warmup + batches), trust_policy=True)
-    collect_s = learn_s = 0.0
+    collect_s = learn_s = collect_cpu = learn_cpu = 0.0
     updates_before = 0
-    tick = time.perf_counter()
+    tick, tick_cpu = time.perf_counter(), time.process_time()
     for index, batch in enumerate(collector):
-        collected = time.perf_counter()
+        collected, collected_cpu = time.perf_counter(), time.process_time()
         if index == warmup:
             updates_before = trainer.learner.updates
         trainer.parts.exploration.set_frames((index + 1) * fpb)
         trainer.learner.learn(batch)
-        learned = time.perf_counter()
+        learned, learned_cpu = time.perf_counter(), time.process_time()
         if index >= warmup:
             collect_s += collected - tick
             learn_s += learned - collected
-        tick = time.perf_counter()
+            collect_cpu += collected_cpu - tick_cpu
+            learn_cpu += learned_cpu - collected_cpu
+        tick, tick_cpu = time.perf_counter(), time.process_time()
     collector.shutdown()
     updates = trainer.learner.updates - updates_before
     return {"fps": fpb * batches / (collect_s + learn_s), "update_ms": 1000 * learn_s / max(updates, 1),
             "collect_fps": fpb * batches / collect_s, "updates": updates,
+            # per CPU-second of this process (one torch thread): what the load on a shared machine
+            # disturbs least, as it does not count the time other processes hold the core
+            "cpu_fps": fpb * batches / (collect_cpu + learn_cpu), "update_cpu_ms": 1000 * learn_cpu / max(updates, 1),
             "parameters": sum(p.numel() for p in trainer.parts.loss.mixer_network_params.values(True, True)),
             "setting": " ".join(experiment_for(name))}
 
@@ -115,15 +120,24 @@ def main() -> None:
     for _ in range(args.rounds):
         for name in names:
             results[name].append(measure(name, args.batches, args.threads))
+    reference = "qmix" if "qmix" in results else None
     print("| algorithm | setting | mixer parameters | frames/s (collect + learn) | collection frames/s | "
-          "ms per update (median) | ms per update (range) |")
-    print("|---|---|---|---|---|---|---|")
+          "ms per update (median) | ms per update (range) | frames per CPU-second | CPU ms per update (range) |"
+          + (" CPU per update / QMIX's |" if reference else ""))
+    print("|---|---|---|---|---|---|---|---|---|" + ("---|" if reference else ""))
     for name, rounds in results.items():
         update_ms = [result["update_ms"] for result in rounds]
+        update_cpu = [result["update_cpu_ms"] for result in rounds]
+        ratio = ""
+        if reference:  # round by round: each round measured both under the same load
+            ratios = [mine["update_cpu_ms"] / theirs["update_cpu_ms"] for mine, theirs in zip(rounds, results[reference])]
+            ratio = f" {statistics.median(ratios):.2f} ({min(ratios):.2f}–{max(ratios):.2f}) |"
         print(f"| {name} | `{rounds[0]['setting']}` | {rounds[0]['parameters']:,} | "
               f"{statistics.median(result['fps'] for result in rounds):,.0f} | "
               f"{statistics.median(result['collect_fps'] for result in rounds):,.0f} | "
-              f"{statistics.median(update_ms):,.0f} | {min(update_ms):,.0f}–{max(update_ms):,.0f} |")
+              f"{statistics.median(update_ms):,.0f} | {min(update_ms):,.0f}–{max(update_ms):,.0f} | "
+              f"{statistics.median(result['cpu_fps'] for result in rounds):,.0f} | "
+              f"{statistics.median(update_cpu):,.0f} ({min(update_cpu):,.0f}–{max(update_cpu):,.0f}) |" + ratio)
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 
