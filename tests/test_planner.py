@@ -19,12 +19,12 @@ from warehouse_marl.algorithms.planning import (
     RIGHT,
     Floor,
     Reservations,
-    assign,
     path_actions,
     plan_path,
     travel_bound,
 )
 from warehouse_marl.envs import RwareEnv
+from warehouse_marl.envs.rware.allocation import assign
 from warehouse_marl.envs.rware.layout import Layout
 from warehouse_marl.envs.spec_info import EnvInfo
 

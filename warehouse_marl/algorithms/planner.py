@@ -61,13 +61,13 @@ from warehouse_marl.algorithms.planning import (
     UP,
     Floor,
     Reservations,
-    assign,
     free_distances,
     path_actions,
     plan_path,
 )
 from warehouse_marl.algorithms.settings import AlgoSettings, check_positive
 from warehouse_marl.envs.keys import STATE
+from warehouse_marl.envs.rware.allocation import assign
 
 SHELVES, REQUESTS, AGENTS, HEADING, LOAD, GOALS = range(6)  # channels of RWARE's "state"
 PICKUP, DELIVER, RETURN, CLEAR = "pickup", "deliver", "return", "clear"

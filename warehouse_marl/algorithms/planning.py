@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from math import lgamma
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -371,15 +370,6 @@ def path_actions(path: list[tuple[int, int]]) -> list[int]:
         else:
             actions.append(TURN_LEFT)
     return actions
-
-
-def assign(costs: np.ndarray) -> list[tuple[int, int]]:
-    """Minimum-total-cost assignment of rows (robots) to columns (requested shelves), at most one each:
-    ``scipy.optimize.linear_sum_assignment`` (rectangular: min(rows, columns) pairs)."""
-    if costs.size == 0:
-        return []
-    rows, cols = linear_sum_assignment(costs)
-    return list(zip(rows.tolist(), cols.tolist()))
 
 
 # ---------------------------------------------------------------------------- the upper bound

@@ -54,6 +54,9 @@ class EnvSettings:
         state: where a centralised algorithm's global ``"state"`` comes from: ``native`` (the env's
             own), ``concat`` (the agents' observations concatenated, as EPyMARL does) or ``none``.
         action_mask: emit ``(group, "action_mask")`` where the family supports it.
+        task_allocation: append each agent's task from a central allocation to its observation (the
+            hierarchy's upper layer; RWARE: :class:`~warehouse_marl.envs.rware.allocation.TaskAllocation`),
+            where the family supports it.
     """
 
     name: str = ""
@@ -62,6 +65,7 @@ class EnvSettings:
     overrides: Any = field(default_factory=dict)
     state: str = "native"
     action_mask: bool = False
+    task_allocation: bool = False
 
     def __post_init__(self) -> None:
         one_of("env.state", self.state, STATE_SOURCES)
@@ -84,6 +88,7 @@ class EnvFamily(ABC):
             the loop sums them per episode and logs them (``train/<name>``, ``eval/<name>``).
         native_state: whether the env can emit its own ``"state"`` (else ``state=native`` is an error).
         supports_action_mask: whether ``action_mask=true`` is possible.
+        supports_task_allocation: whether ``task_allocation=true`` is possible.
         default_episode_length: the steps of an episode when the settings set no limit (None: the
             family always knows its limit from :meth:`episode_limit`).
     """
@@ -93,6 +98,7 @@ class EnvFamily(ABC):
     stats: ClassVar[tuple[str, ...]] = ()
     native_state: ClassVar[bool] = False
     supports_action_mask: ClassVar[bool] = False
+    supports_task_allocation: ClassVar[bool] = False
     default_episode_length: ClassVar[int | None] = None
 
     def __init__(self, settings: EnvSettings):
@@ -101,6 +107,10 @@ class EnvFamily(ABC):
                              f"agents' observations concatenated) or env.state=none")
         if settings.action_mask and not self.supports_action_mask:
             raise ValueError(f"{self.name} environments have no action masks: set env.action_mask=false")
+        if settings.task_allocation and not self.supports_task_allocation:
+            valid = sorted(name for name, family in FAMILIES.items() if family.supports_task_allocation)
+            raise ValueError(f"{self.name} environments have no task allocation (env.task_allocation=true); the "
+                             f"families that have one: {valid}. Set env.task_allocation=false")
         self.settings = settings
         self.parameters = set_parameters(settings.overrides)
 

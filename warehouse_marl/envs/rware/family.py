@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 import torch
-from torchrl.envs import EnvBase
+from torchrl.envs import EnvBase, TransformedEnv
 
+from warehouse_marl.envs.rware.allocation import TaskAllocation
 from warehouse_marl.envs.rware.config import DEFAULT_MAX_STEPS, make_config
 from warehouse_marl.envs.rware.rware_env import STAT_KEYS, RwareEnv
 from warehouse_marl.envs.rware.types import ObservationType, RewardType
@@ -58,18 +59,25 @@ class RwareFamily(EnvFamily):
     stats = STAT_KEYS
     native_state = True
     supports_action_mask = True
+    supports_task_allocation = True
     can_render = True
     default_episode_length = DEFAULT_MAX_STEPS  # evaluation's length when neither limit is set
 
     def __init__(self, settings: RwareSettings):
         super().__init__(settings)
         self.config = make_config(settings.task, **self.parameters)  # bad tasks / parameters fail here
+        if settings.task_allocation and self.config.observation_type != ObservationType.FLATTENED:
+            raise ValueError(f"env.task_allocation=true appends each robot's task to RWARE's FLATTENED observation; "
+                             f"this env's observation_type is {self.config.observation_type.name.lower()}: set "
+                             f"env.overrides.observation_type=flattened or env.task_allocation=false")
 
     def make(self, num_envs: int, *, seed: int, device: torch.device | str, state: bool) -> EnvBase:
         settings = self.settings
-        return RwareEnv(settings.task, num_envs=num_envs, device=device, seed=seed,
-                        include_state=state and settings.state == "native", action_mask=settings.action_mask,
-                        compile_dynamics=settings.compile, **self.parameters)
+        env = RwareEnv(settings.task, num_envs=num_envs, device=device, seed=seed,
+                       include_state=state and settings.state == "native", action_mask=settings.action_mask,
+                       compile_dynamics=settings.compile, **self.parameters)
+        # the allocation is part of the env: every algorithm, evaluation and the specs' EnvInfo see it
+        return TransformedEnv(env, TaskAllocation(env)) if settings.task_allocation else env
 
     def episode_limit(self) -> int | None:
         return self.config.max_steps or self.config.max_inactivity_steps
