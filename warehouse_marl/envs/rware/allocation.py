@@ -128,6 +128,16 @@ def match(wanting: torch.Tensor, offered: torch.Tensor, costs: torch.Tensor) -> 
     return chosen, int(several.numel())
 
 
+def pack(mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The True columns of each row of ``mask`` ``[E, n]``, packed to the left: ``(index, valid)``, both
+    ``[E, k]`` with ``k`` the most True in a row (at least 1), ``index`` -1 where ``valid`` is False."""
+    width = max(int(mask.sum(1).max()), 1)
+    index = torch.full((mask.shape[0], width), -1, dtype=torch.int64, device=mask.device)
+    rows, columns = mask.nonzero(as_tuple=True)
+    index[rows, (mask.long().cumsum(1) - 1)[rows, columns]] = columns
+    return index, index >= 0
+
+
 class TaskAllocation(Transform):
     """Each robot's task from the central allocation, appended to its FLATTENED observation (see the module
     docstring for the rules and the five features).
@@ -158,11 +168,15 @@ class TaskAllocation(Transform):
         self.__dict__["_warehouse"] = env  # not an nn.Module child: the env holds this transform, not the reverse
         geometry = env.geometry
         self.geometry, self.n_shelves = geometry, env.layout.n_shelves
-        self.goal_x, self.goal_y = geometry.cell_x[geometry.goal_cells], geometry.cell_y[geometry.goal_cells]
-        # every cell's Manhattan distance to its nearest goal (the loaded leg of fetching a shelf there)
-        self.to_goal = ((geometry.cell_x[:, None] - self.goal_x).abs()
-                        + (geometry.cell_y[:, None] - self.goal_y).abs()).min(1).values
+        goal_x, goal_y = geometry.cell_x[geometry.goal_cells], geometry.cell_y[geometry.goal_cells]
+        # static per-cell tables ([C + 1]): the nearest goal (Manhattan distance, the first one on a tie), the
+        # distance to it (the loaded leg of fetching a shelf there), and a cell's index among the shelf cells
+        goal_distance = (geometry.cell_x[:, None] - goal_x).abs() + (geometry.cell_y[:, None] - goal_y).abs()
+        self.to_goal, nearest = goal_distance.min(1)
+        self.nearest_goal = geometry.goal_cells[nearest]
         self.shelf_cells = geometry.shelf_home  # [S] the non-highway cells (every shelf starts on one)
+        self.shelf_slot = torch.full((geometry.n_cells + 1,), self.n_shelves, dtype=torch.int64, device=env.device)
+        self.shelf_slot[self.shelf_cells] = torch.arange(self.n_shelves, device=env.device)
         width, height = env.layout.width, env.layout.height
         self.span = (max(width - 1, 1), max(height - 1, 1))  # the largest |dx|, |dy|
         scale = self.span if env.config.normalised_coordinates else (1, 1)
@@ -238,47 +252,53 @@ class TaskAllocation(Transform):
 
         # deliver: the nearest goal
         delivering = ~goes_on & (status == CARRYING_REQUESTED)
-        goal_distance = (x[..., None] - self.goal_x).abs() + (y[..., None] - self.goal_y).abs()
-        nearest_goal = geometry.goal_cells[goal_distance.argmin(-1)]
         kind = torch.where(delivering, DELIVER, kind)
-        target = torch.where(delivering, nearest_goal, target)
+        target = torch.where(delivering, self.nearest_goal[cell], target)
+
+        def send(wanting: torch.Tensor, cells: torch.Tensor, offered: torch.Tensor, extra: torch.Tensor | None):
+            """Each ``wanting`` robot's matched cell among the ``offered`` ``cells`` ``[E, M]`` (-1: none),
+            ``[E, n]``; the costs are computed for the wanting robots only (usually one or two of n)."""
+            robots, real = pack(wanting)
+            safe, cell_safe = robots.clamp(min=0), cells.clamp(min=0)
+            costs = empty_travel(x.gather(1, safe)[..., None], y.gather(1, safe)[..., None],
+                                 heading.gather(1, safe)[..., None], geometry.cell_x[cell_safe][:, None],
+                                 geometry.cell_y[cell_safe][:, None])
+            if extra is not None:
+                costs = costs + extra[:, None]
+            chosen, calls = match(real, offered, costs.float())
+            self.solver_calls += calls
+            sent = torch.full_like(wanting, -1, dtype=torch.int64)
+            got = chosen >= 0
+            rows = got.nonzero(as_tuple=True)
+            sent[rows[0], robots[rows]] = cells[rows[0], chosen[rows]]
+            return sent
 
         # return: the free shelf cells nobody is sent to, matched by total travel
         returning = ~goes_on & (status == CARRYING_OTHER)
         if bool(returning.any()):
-            claimed = torch.zeros_like(shelf_grid, dtype=torch.bool).scatter_(
-                1, torch.where(return_goes_on, target, geometry.trash), True)
-            free = ~standing_at(self.shelf_cells.expand(E, -1)) & ~claimed[:, self.shelf_cells]
-            slots = int(free.sum(1).max())  # free shelf cells = carried shelves <= n (RWARE's reset fills them all)
-            rank = free.long().cumsum(1) - 1
-            env_index, shelf_index = free.nonzero(as_tuple=True)
-            free_cells = torch.full((E, max(slots, 1)), -1, dtype=torch.int64, device=cell.device)
-            free_cells[env_index, rank[env_index, shelf_index]] = self.shelf_cells[shelf_index]
-            offered = free_cells >= 0
-            safe = free_cells.clamp(min=0)
-            costs = empty_travel(x[..., None], y[..., None], heading[..., None], geometry.cell_x[safe][:, None],
-                                 geometry.cell_y[safe][:, None]).float()
-            chosen, calls = match(returning, offered, costs)
-            self.solver_calls += calls
-            got = chosen >= 0
-            kind = torch.where(got, RETURN, kind)
-            target = torch.where(got, free_cells.gather(1, chosen.clamp(min=0)), target)
+            # free shelf cells: no shelf there, or a carrier's (its shelf is on board); as many as carried shelves
+            # (<= n: RWARE's reset puts a shelf on every one); less those a carrier is already sent to
+            free = torch.cat([shelf_grid.index_select(1, self.shelf_cells) == n_shelves,
+                              torch.zeros(E, 1, dtype=torch.bool, device=cell.device)], 1)
+            carrier_slots = torch.where(status != FREE, self.shelf_slot[cell], n_shelves)
+            free.scatter_(1, carrier_slots, True)
+            free.scatter_(1, torch.where(return_goes_on, self.shelf_slot[target.clamp(min=0)], n_shelves), False)
+            slots, offered = pack(free[:, :n_shelves])
+            free_cells = torch.where(offered, self.shelf_cells[slots.clamp(min=0)], -1)
+            sent = send(returning, free_cells, offered, None)
+            kind = torch.where(sent >= 0, RETURN, kind)
+            target = torch.where(sent >= 0, sent, target)
 
         # fetch: the requested standing shelves nobody is sent to, matched by total travel
         fetching = ~goes_on & (status == FREE)
         if bool(fetching.any()):
             queue = state.request_queue[envs]
             shelf_cell = state.shelf_cell[envs].gather(1, queue)
-            claimed = torch.zeros_like(shelf_grid, dtype=torch.bool).scatter_(
-                1, torch.where(fetch_goes_on, target, geometry.trash), True)
-            offered = ~is_carried.gather(1, queue) & ~claimed.gather(1, shelf_cell)
-            costs = (empty_travel(x[..., None], y[..., None], heading[..., None], geometry.cell_x[shelf_cell][:, None],
-                                  geometry.cell_y[shelf_cell][:, None]) + self.to_goal[shelf_cell][:, None]).float()
-            chosen, calls = match(fetching, offered, costs)
-            self.solver_calls += calls
-            got = chosen >= 0
-            kind = torch.where(got, FETCH, kind)
-            target = torch.where(got, shelf_cell.gather(1, chosen.clamp(min=0)), target)
+            taken = is_carried.scatter(1, torch.where(fetch_goes_on, shelf_at_target, n_shelves), True)
+            offered = ~taken.gather(1, queue)  # standing (not carried) and nobody sent to it yet
+            sent = send(fetching, shelf_cell, offered, self.to_goal[shelf_cell])
+            kind = torch.where(sent >= 0, FETCH, kind)
+            target = torch.where(sent >= 0, sent, target)
 
         self.kind[envs], self.target[envs] = kind, target
         self.reallocations += E
