@@ -4,7 +4,9 @@ random play with partial resets, the refusals, and the learning check (learning 
 
 from __future__ import annotations
 
+import importlib.util
 import itertools
+from pathlib import Path
 
 import pytest
 import torch
@@ -274,6 +276,18 @@ def test_the_allocation_experiment_trains_and_evaluates_through_the_app(tmp_path
 
 
 # ---------------------------------------------------------------------------------------------- learning
+# benchmarks/allocation_learning.py's runs: flat IPPO against IPPO over the allocation, tiny-2ag, 100-step
+# episodes, its fast settings; it holds the three-seed figures (docs/environments/rware.md)
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "allocation_learning.py"
+_spec = importlib.util.spec_from_file_location("allocation_learning", SCRIPT)
+allocation_learning = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(allocation_learning)
+LEARNING_FRAMES = 300_000
+
+
 @pytest.mark.learning
-def test_ippo_with_the_allocation_delivers_where_flat_ippo_does_not(tmp_path):
-    raise NotImplementedError
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ippo_with_the_allocation_delivers_where_flat_ippo_does_not(seed, tmp_path):
+    allocated = allocation_learning.train("ippo_allocation", seed, LEARNING_FRAMES, tmp_path / "allocation")
+    flat = allocation_learning.train("ippo", seed, LEARNING_FRAMES, tmp_path / "flat")
+    assert allocated["deliveries"] >= LEARNED_DELIVERIES > flat["deliveries"], (allocated, flat)

@@ -29,12 +29,13 @@ with ``normalised_coordinates``; 0, 0 without a task), then one flag per task ki
 match (the relative coordinates may be negative).
 
 Cost: every step, a few ``[B, n]`` comparisons find the warehouses whose requests or robots' status
-changed; only those are looked at. There, all is batched over them, and matching problems with one robot
-or one candidate (most of them: a robot that has just delivered or dropped its shelf) are solved with
-one batched ``argmin``; only a warehouse with two or more robots *and* two or more candidates to match
-(every warehouse at a reset) calls ``linear_sum_assignment`` on its own (a Python loop over those
-warehouses only: ~10-20 µs for a small matrix, ~1 ms at 128 x 128). ``benchmarks/allocation_cost.py``
-measures it against the fleet size.
+changed; only those are looked at. There, all is batched over them, costs are computed for the robots to
+match only, and matching problems with one robot or one candidate (most of them: a robot that has just
+delivered or dropped its shelf) are one batched ``argmin``; only a warehouse with two or more robots
+*and* two or more candidates to match (every warehouse at a reset) calls ``linear_sum_assignment`` on its
+own, in a Python loop over those warehouses only. ``benchmarks/allocation_cost.py`` measures it on the
+ladder: 2-4 µs of CPU per robot-step under random play, about as much as the env's own step, the solver
+~5 % of it (benchmarks/README.md).
 """
 
 from __future__ import annotations
