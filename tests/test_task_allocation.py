@@ -283,6 +283,7 @@ _spec = importlib.util.spec_from_file_location("allocation_learning", SCRIPT)
 allocation_learning = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(allocation_learning)
 LEARNING_FRAMES = 300_000
+LEARNED_DELIVERIES = 1.0  # greedy deliveries per 100-step episode
 
 
 @pytest.mark.learning
