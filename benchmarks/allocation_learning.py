@@ -1,13 +1,15 @@
 """Does the central task allocation help IPPO learn? Flat IPPO against IPPO over ``env.task_allocation=true``
-(``experiment=ippo`` against ``experiment=ippo_allocation``) on tiny-2ag at one small budget, several seeds.
+(``experiment=ippo`` against ``experiment=ippo_allocation``; or MAPPO's pair, ``--experiments``) on
+tiny-2ag at one small budget, several seeds.
 
-Both with the shipped tiny-2ag IPPO settings (its tuning file: the action mask on) except the budget:
+Both with the shipped tiny-2ag IPPO (MAPPO) settings (its tuning file: the action mask on) except the budget:
 64 envs, 6,400 frames a batch, 3,200 a minibatch, lr 1e-3 (tests/test_learning.py's fast settings), the
 paper's 100-step episodes, one torch thread. Each run ends with a greedy evaluation of 32 episodes; the
 table gives its deliveries per episode and per robot-step. ``tests/test_task_allocation.py``'s learning
 test runs the same settings (``SETTINGS``).
 
     python benchmarks/allocation_learning.py --frames 300000 --seeds 0 1 2
+    python benchmarks/allocation_learning.py --experiments mappo mappo_allocation
     python benchmarks/allocation_learning.py --one ippo_allocation 0 300000     # one run, one JSON line
 """
 
@@ -45,6 +47,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=300_000)
     parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
+    parser.add_argument("--experiments", nargs="*", default=list(EXPERIMENTS))
     parser.add_argument("--one", nargs=3, metavar=("EXPERIMENT", "SEED", "FRAMES"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.one:
@@ -54,7 +57,7 @@ def main() -> None:
         return
     rows = []
     for seed in args.seeds:
-        for experiment in EXPERIMENTS:  # each run in its own process: nothing carries over between runs
+        for experiment in args.experiments:  # each run in its own process: nothing carries over between runs
             out = subprocess.run([sys.executable, __file__, "--one", experiment, str(seed), str(args.frames)],
                                  capture_output=True, text=True, check=True).stdout
             rows.append(json.loads(out.strip().splitlines()[-1]))
@@ -65,7 +68,7 @@ def main() -> None:
     for row in rows:
         print(f"| {row['experiment']} | {row['frames']} | {row['seed']} | {row['deliveries']:.2f} | "
               f"{row['deliveries'] / (2 * EPISODE_STEPS):.4f} | {row['wall_s'] / 60:.1f} |")
-    for experiment in EXPERIMENTS:
+    for experiment in args.experiments:
         values = [row["deliveries"] for row in rows if row["experiment"] == experiment]
         print(f"| {experiment} | {args.frames} | mean of {len(values)} | {sum(values) / len(values):.2f} | "
               f"{sum(values) / len(values) / (2 * EPISODE_STEPS):.4f} | |")

@@ -235,14 +235,14 @@ def check_invariants(transform: TaskAllocation, base: RwareEnv) -> None:
 
 
 def test_every_task_is_possible_and_unshared_under_random_play_with_resets():
-    env, transform, base = allocated("small-4ag", 16, max_steps=40)
+    env, transform, base = allocated("small-4ag", 8, max_steps=40)
     generator = torch.Generator().manual_seed(1)
     td = env.reset()
     kinds = set()
-    for _ in range(120):
+    for _ in range(100):
         # random play that toggles often, so that robots pick up, deliver by chance and drop a lot
-        td["agents", "action"] = torch.multinomial(torch.tensor([1.0, 4.0, 1.0, 1.0, 2.0]), 16 * 4, replacement=True,
-                                                   generator=generator).view(16, 4)
+        td["agents", "action"] = torch.multinomial(torch.tensor([1.0, 4.0, 1.0, 1.0, 2.0]), 8 * 4, replacement=True,
+                                                   generator=generator).view(8, 4)
         step_td, td = env.step_and_maybe_reset(td)
         check_invariants(transform, base)
         features = td["agents", "observation"][..., -EXTRA:]

@@ -53,6 +53,7 @@ from warehouse_marl.envs.rware import (
     make_config,
     task_parameters,
 )
+from warehouse_marl.envs.rware.allocation import TaskAllocation
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.seam import FAMILIES, EnvFamily, EnvSettings, make_family, register_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo
@@ -78,6 +79,7 @@ __all__ = [
     "RewardType",
     "RwareEnv",
     "RwareParallelEnv",
+    "TaskAllocation",
     "WarehouseConfig",
     "make_config",
     "make_family",
