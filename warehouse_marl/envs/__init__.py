@@ -59,6 +59,7 @@ from warehouse_marl.envs.rware import (
     make_config,
     task_parameters,
 )
+from warehouse_marl.envs.rware.allocation import TaskAllocation
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.seam import FAMILIES, EnvFamily, EnvSettings, make_family, register_family
 from warehouse_marl.envs.spec_info import ConcatAgentObservations, EnvInfo
@@ -85,6 +86,7 @@ __all__ = [
     "RwareEnv",
     "RwareParallelEnv",
     "StateFormat",
+    "TaskAllocation",
     "WarehouseConfig",
     "make_config",
     "make_family",

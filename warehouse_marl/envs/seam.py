@@ -59,6 +59,9 @@ class EnvSettings:
             default) or ``flat`` (one float32 vector; every other family's state is one already):
             :class:`~warehouse_marl.envs.interop.StateFormat`, checked against the family's
             :attr:`EnvFamily.state_formats`. A ``concat`` state is flat whatever this says.
+        task_allocation: append each agent's task from a central allocation to its observation (the
+            hierarchy's upper layer; RWARE: :class:`~warehouse_marl.envs.rware.allocation.TaskAllocation`),
+            where the family supports it.
     """
 
     name: str = ""
@@ -68,6 +71,7 @@ class EnvSettings:
     state: str = "native"
     action_mask: bool = False
     state_format: StateFormat = StateFormat.flat
+    task_allocation: bool = False
 
     def __post_init__(self) -> None:
         one_of("env.state", self.state, STATE_SOURCES)
@@ -91,6 +95,7 @@ class EnvFamily(ABC):
             the loop sums them per episode and logs them (``train/<name>``, ``eval/<name>``).
         native_state: whether the env can emit its own ``"state"`` (else ``state=native`` is an error).
         supports_action_mask: whether ``action_mask=true`` is possible.
+        supports_task_allocation: whether ``task_allocation=true`` is possible.
         default_episode_length: the steps of an episode when the settings set no limit (None: the
             family always knows its limit from :meth:`episode_limit`).
         state_formats: the ``env.state_format`` values its native state can take (the env's
@@ -102,6 +107,7 @@ class EnvFamily(ABC):
     stats: ClassVar[tuple[str, ...]] = ()
     native_state: ClassVar[bool] = False
     supports_action_mask: ClassVar[bool] = False
+    supports_task_allocation: ClassVar[bool] = False
     default_episode_length: ClassVar[int | None] = None
     state_formats: ClassVar[tuple[StateFormat, ...]] = (StateFormat.flat,)
 
@@ -112,6 +118,10 @@ class EnvFamily(ABC):
                              f"agents' observations concatenated) or env.state=none")
         if settings.action_mask and not self.supports_action_mask:
             raise ValueError(f"{self.name} environments have no action masks: set env.action_mask=false")
+        if settings.task_allocation and not self.supports_task_allocation:
+            valid = sorted(name for name, family in FAMILIES.items() if family.supports_task_allocation)
+            raise ValueError(f"{self.name} environments have no task allocation (env.task_allocation=true); the "
+                             f"families that have one: {valid}. Set env.task_allocation=false")
         self.settings = settings
         self.parameters = set_parameters(settings.overrides)
 
