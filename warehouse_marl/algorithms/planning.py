@@ -1,6 +1,7 @@
 """Search for the centralised planner (``algo=planner``): the floor graph over (cell, heading), exact
-travel distances, a space-time reservation table, cooperative A*, the task assignment, and the
-travel-distance upper bound on deliveries.
+travel distances, a space-time reservation table, cooperative A* and the travel-distance upper bound
+on deliveries. The task assignment itself lives in :mod:`warehouse_marl.envs.rware.allocation`,
+where the task-allocation transform shares it.
 
 Everything here is per warehouse and in numpy / Python: :mod:`~warehouse_marl.algorithms.planner`
 loops over the batch (a planner's cost is the point being measured; evaluate it on few envs).
