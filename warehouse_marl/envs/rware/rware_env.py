@@ -38,6 +38,7 @@ from warehouse_marl.envs.rware import dynamics
 from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
 from warehouse_marl.envs.rware.geometry import Geometry
 from warehouse_marl.envs.rware.observations import ObservationBuilder
+from warehouse_marl.envs.rware.one_env import MAX_AGENTS, OneEnvStep
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
 from warehouse_marl.envs.rware.types import (
@@ -105,6 +106,10 @@ class RwareEnv(BatchedWarehouseEnv):
         )
         self.replacement_draws: Callable[[], torch.Tensor] | None = None
         self._plan, self._settle_and_observe = self._make_phases()
+        # One warehouse, eager, on the CPU: the rules on Python ints (one_env.py says why, measured).
+        self._one_env_step = OneEnvStep(self.geometry, self.rules) if (
+            num_envs == 1 and self.device.type == "cpu" and not compile_dynamics
+            and config.n_agents <= MAX_AGENTS) else None
         if compile_dynamics:
             # Inner loops over n_agents (often 2) vectorise badly; the kernels are gather-bound.
             # Indices are valid by construction, so the per-gather bounds checks are dropped.
@@ -186,6 +191,9 @@ class RwareEnv(BatchedWarehouseEnv):
 
     def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor):
         """One step: the pure planning phase, the in-place grid update, the pure settling phase."""
+        if self._one_env_step is not None:
+            state, info = self._one_env_step(state, actions, draw)
+            return state, info, self._observe(state)
         plan = self._plan(state, actions)
         state = dynamics.apply_moves(self.geometry, self.rules, state, plan)
         return self._settle_and_observe(state, plan, draw)

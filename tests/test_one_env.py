@@ -1,0 +1,108 @@
+"""The one-warehouse step on Python ints (envs/rware/one_env.py) against the reference and against the
+batched tensor step it stands in for at ``num_envs=1``."""
+
+import numpy as np
+import pytest
+import torch
+from rware_reference import PARITY_CASES, TOGGLE_HEAVY, run_parity
+from tensordict import TensorDict
+
+from warehouse_marl.envs import RwareEnv
+
+OPEN_LAYOUT = """
+x....
+.....
+.....
+....x
+..g..
+"""
+
+
+def _pair(task, overrides, seed=0):
+    """The same warehouse twice: stepped on Python ints, and by the batched tensor step."""
+    one, batched = (RwareEnv(task, num_envs=1, seed=seed, **overrides) for _ in range(2))
+    batched._one_env_step = None
+    assert one._one_env_step is not None
+    return one, batched
+
+
+def _assert_same_state(one: RwareEnv, batched: RwareEnv, where: str) -> None:
+    n_shelves = one.rules.n_shelves
+    for name, ours, theirs in zip(one._state._fields, one._state, batched._state):
+        if name == "shelf_cell":  # the last entry is a write-only trash slot
+            ours, theirs = ours[:, :n_shelves], theirs[:, :n_shelves]
+        assert ours.dtype == theirs.dtype and torch.equal(ours, theirs), f"{where}: {name} differs"
+
+
+def _step_both(one, batched, steps, probs, seed):
+    rng = np.random.default_rng(seed)
+    config = one.config
+    tds = [env.reset() for env in (one, batched)]
+    _assert_same_state(one, batched, "reset")
+    for t in range(steps):
+        actions = rng.choice(5, p=np.asarray(probs) / np.sum(probs), size=(1, config.n_agents))
+        if config.msg_bits:
+            actions = np.concatenate([actions[..., None], rng.integers(0, 2, (1, config.n_agents, config.msg_bits))],
+                                     -1)
+        outs = []
+        for i, env in enumerate((one, batched)):
+            tds[i]["agents", "action"] = torch.as_tensor(actions)
+            out, tds[i] = env.step_and_maybe_reset(tds[i])
+            outs.append(out["next"])
+        _assert_same_state(one, batched, f"step {t}")
+        for key in outs[1].keys(True, True):
+            assert torch.equal(outs[0][key], outs[1][key]), f"step {t}: {key} differs"
+
+
+@pytest.mark.parametrize("case_id, task, overrides, probs", PARITY_CASES, ids=[c[0] for c in PARITY_CASES])
+def test_one_env_step_equals_the_batched_step(case_id, task, overrides, probs):
+    """Random play (with resets) from the same seed: identical states, outputs and stats every step."""
+    one, batched = _pair(task, overrides)
+    _step_both(one, batched, 150, probs or TOGGLE_HEAVY, seed=1)
+
+
+@pytest.mark.parametrize("reward_type", ["individual", "global", "twostage"])
+def test_one_env_step_equals_the_batched_step_in_a_crowd(reward_type):
+    """An open floor nearly full of agents moving forward: chains, rotations, swaps and ties every step."""
+    one, batched = _pair(None, {"layout": OPEN_LAYOUT, "n_agents": 18, "request_queue_size": 1,
+                                "reward_type": reward_type, "max_steps": 60})
+    _step_both(one, batched, 300, (0.05, 0.7, 0.1, 0.1, 0.05), seed=2)
+
+
+def _set(env, positions, directions):
+    n = len(positions)
+    state = TensorDict({
+        "agent_pos": torch.tensor([positions]), "agent_dir": torch.tensor([directions]),
+        "agent_carrying": torch.full((1, n), -1), "shelf_pos": env.get_state()["shelf_pos"],
+        "request_queue": env.get_state()["request_queue"], "step_count": torch.zeros(1, dtype=torch.int64),
+    }, batch_size=(1,))
+    return env.set_state(state)
+
+
+@pytest.mark.parametrize("case, positions, directions, expected", [
+    # UP=0, DOWN=1, LEFT=2, RIGHT=3; (x, y)
+    ("rotation of four commits", [(1, 1), (2, 1), (2, 2), (1, 2)], [3, 1, 2, 0], [(2, 1), (2, 2), (1, 2), (1, 1)]),
+    ("swap of two does not", [(1, 1), (2, 1)], [3, 2], [(1, 1), (2, 1)]),
+    ("longest chain wins the cell", [(1, 1), (3, 1), (4, 1)], [3, 2, 2], [(1, 1), (2, 1), (3, 1)]),
+    ("equal chains: the lower index wins", [(1, 1), (3, 1)], [3, 2], [(2, 1), (3, 1)]),
+])
+def test_one_env_collisions_by_hand(case, positions, directions, expected):
+    """Hand-computed outcomes of the collision rules (movement.py), on both forms of the step."""
+    for env in _pair(None, {"layout": OPEN_LAYOUT, "n_agents": len(positions), "request_queue_size": 1}):
+        env.reset()
+        td = _set(env, positions, directions)
+        td["agents", "action"] = torch.ones(1, len(positions), dtype=torch.int64)  # all FORWARD
+        out = env.step(td)["next"]
+        assert env.get_state()["agent_pos"][0].tolist() == [list(p) for p in expected], case
+        ties = 1 if case.startswith("equal") else 0
+        assert int(out["stats", "chain_ties"]) == ties, case
+
+
+@pytest.mark.parametrize("case_id, task, overrides, probs", PARITY_CASES, ids=[c[0] for c in PARITY_CASES])
+def test_one_env_parity_with_reference(case_id, task, overrides, probs):
+    """The parity suite's cases at one env, which runs on Python ints."""
+    env = RwareEnv(task, num_envs=1, seed=0, **overrides)
+    assert env._one_env_step is not None
+    kwargs = {"action_probs": probs} if probs else {}
+    report = run_parity(env, 120, seed=4, **kwargs)
+    assert report.env_steps == 120

@@ -1,0 +1,234 @@
+"""The RWARE step of ONE warehouse on Python ints: what ``RwareEnv(num_envs=1)`` and the PettingZoo
+adapter run on the CPU instead of the batched tensor step.
+
+Why a second form of the rules: at one env the batched step (:mod:`~warehouse_marl.envs.rware.dynamics`)
+is ~140 tensor ops of ~3 µs of eager PyTorch overhead each, on tensors of two to a few dozen
+elements, and a compiled graph costs ~100 µs per call on this CPU (``benchmarks/README.md``). The
+same rules on a handful of Python ints are a few dozen µs. The two forms are held together by tests:
+the parity suite against ``rware==2.0.0`` runs through this one at ``num_envs=1``
+(``tests/test_env_parity.py``) and a randomized test steps both forms from the same states and
+requires identical states, infos and observations (``tests/test_one_env.py``).
+
+It mirrors the batched functions step for step (same names: ``plan``, ``resolve``, ``apply``,
+``settle``) and reads and writes the same :class:`~warehouse_marl.envs.rware.types.WarehouseState`
+(batch 1): the grid caches and ``shelf_cell`` are updated in place, as :func:`dynamics.apply_moves`
+does (except its write-only trash slots), every other changed field is a new tensor. The loops below
+run over the agents of one warehouse (the batched form has none); it is used only where
+``n_agents <= MAX_AGENTS`` (chain walks are ``O(n^2)`` in the worst case).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from warehouse_marl.envs.rware.dynamics import Rules
+from warehouse_marl.envs.rware.geometry import Geometry
+from warehouse_marl.envs.rware.types import Action, RewardType, StepInfo, WarehouseState
+
+MAX_AGENTS = 32
+FORWARD, TOGGLE_LOAD = int(Action.FORWARD), int(Action.TOGGLE_LOAD)
+
+
+class OneEnvStep:
+    """``step(state, actions, draws) -> (state, info)`` for a batch of one, as :func:`dynamics.step`.
+
+    Args:
+        geometry, rules: the env's (its static tables are copied to Python lists once).
+    """
+
+    def __init__(self, geometry: Geometry, rules: Rules):
+        self.rules = rules
+        self.n, self.n_shelves = rules.n_agents, rules.n_shelves
+        self.in_map = geometry.in_map.tolist()
+        self.highway = geometry.highway.tolist()
+        self.move_delta = geometry.move_delta.tolist()
+        self.turn = geometry.turn.tolist()
+        self.goals = geometry.goal_cell_list if rules.request_queue_size > 0 else ()
+        self.n_candidates = rules.n_shelves - rules.request_queue_size
+
+    def __call__(self, state: WarehouseState, actions: torch.Tensor,
+                 draws: torch.Tensor) -> tuple[WarehouseState, StepInfo]:
+        """One step. ``actions``: ``[1, n]`` int64 (``[1, n, 1 + msg_bits]`` with message bits), valid;
+        ``draws``: ``[1, G]`` float32 uniforms (column ``k`` replaces the ``k``-th delivery's request)."""
+        n, n_shelves, rules = self.n, self.n_shelves, self.rules
+        if rules.msg_bits > 0:
+            message = actions[..., 1:].to(torch.float32)
+            act = actions[0, :, 0].tolist()
+        else:
+            message = state.message
+            act = actions[0].tolist()
+        cell, heading, carried = state.agent_cell[0].tolist(), state.agent_dir[0].tolist(), state.carried_shelf[0].tolist()
+        agent_grid, shelf_grid = state.agent_grid.numpy()[0], state.shelf_grid.numpy()[0]
+        carrying = [c < n_shelves for c in carried]
+
+        # Requested moves, load-aware cancellation (as dynamics.plan_moves).
+        target, asked = list(cell), [False] * n  # asked: FORWARD with the cell ahead in the map
+        for i in range(n):
+            if act[i] == FORWARD:
+                ahead = cell[i] + self.move_delta[heading[i]]
+                if self.in_map[ahead]:
+                    asked[i] = True
+                    occupant = agent_grid.item(ahead)
+                    if not (carrying[i] and shelf_grid.item(ahead) < n_shelves
+                            and not (occupant < n and carrying[occupant])):
+                        target[i] = ahead
+        moves, chain_ties = self.resolve(cell, target, agent_grid)
+        new_cell = [t if m else c for t, m, c in zip(target, moves, cell)]
+        blocked_moves = sum(a and not m for a, m in zip(asked, moves))
+        turn = self.turn
+        new_heading = [turn[a][h] for a, h in zip(act, heading)]
+
+        # Pick up and drop (only off the highways), at the agent's cell before the step.
+        has_delivered = state.has_delivered[0].tolist()
+        reward = [0.0] * n
+        new_carried = list(carried)
+        toggled = False
+        for i in range(n):
+            if act[i] == TOGGLE_LOAD:
+                if carrying[i]:
+                    if not self.highway[cell[i]]:
+                        toggled = True
+                        new_carried[i] = n_shelves
+                        if rules.reward_type == RewardType.TWO_STAGE and has_delivered[i]:
+                            reward[i] += 0.5
+                        has_delivered[i] = False
+                else:
+                    shelf_here = shelf_grid.item(cell[i])
+                    if shelf_here < n_shelves:
+                        toggled = True
+                        new_carried[i] = shelf_here
+        idle_agents = sum(c == d and h == g and a == b for c, d, h, g, a, b
+                          in zip(new_cell, cell, new_heading, heading, new_carried, carried))
+
+        # The grid caches, in place (as dynamics.apply_moves): clear every old cell, then write.
+        if new_cell != cell:
+            shelf_cell = state.shelf_cell.numpy()[0]
+            for i in range(n):
+                if carrying[i] and moves[i]:
+                    shelf_grid[cell[i]] = n_shelves
+            for i in range(n):
+                if carrying[i] and moves[i]:
+                    shelf_grid[new_cell[i]] = carried[i]
+                    shelf_cell[carried[i]] = new_cell[i]
+            for i in range(n):
+                agent_grid[cell[i]] = n
+            for i in range(n):
+                agent_grid[new_cell[i]] = i
+
+        queue, requested, deliveries = self.settle(state, reward, has_delivered, agent_grid, shelf_grid, draws)
+        step_count = state.step_count.item() + 1
+        inactive_steps = 0 if deliveries else state.inactive_steps.item() + 1
+        truncated = bool((rules.max_steps and step_count >= rules.max_steps)
+                         or (rules.max_inactivity_steps and inactive_steps >= rules.max_inactivity_steps))
+
+        long = torch.int64
+        new_state = state._replace(
+            agent_cell=torch.tensor([new_cell]) if new_cell != cell else state.agent_cell,
+            agent_dir=torch.tensor([new_heading]) if new_heading != heading else state.agent_dir,
+            carried_shelf=torch.tensor([new_carried]) if toggled else state.carried_shelf,
+            has_delivered=torch.tensor([has_delivered]) if toggled or deliveries else state.has_delivered,
+            message=message, request_queue=queue, requested=requested,
+            step_count=torch.tensor([step_count]), inactive_steps=torch.tensor([inactive_steps]))
+        info = StepInfo(reward=torch.tensor([reward], dtype=torch.float32),
+                        deliveries=torch.tensor([deliveries], dtype=long),
+                        blocked_moves=torch.tensor([blocked_moves], dtype=long),
+                        idle_agents=torch.tensor([idle_agents], dtype=long),
+                        chain_ties=torch.tensor([chain_ties], dtype=long),
+                        truncated=torch.tensor([truncated]))
+        return new_state, info
+
+    def resolve(self, cell: list[int], target: list[int], agent_grid: np.ndarray) -> tuple[list[bool], int]:
+        """``(moves, chain ties)`` as :func:`movement.resolve_moves` decides them, on the successor graph
+        walked agent by agent instead of by pointer doubling (see that module for the rules)."""
+        n = self.n
+        moving = [t != c for t, c in zip(target, cell)]
+        if not any(moving):
+            return moving, 0
+        successor, into_empty = list(range(n)), [False] * n
+        for i in range(n):
+            if moving[i]:
+                occupant = agent_grid.item(target[i])
+                if occupant < n:
+                    successor[i] = occupant
+                else:
+                    into_empty[i] = True
+        # Each agent's chain: to a fixed point (its sink; a tree when the sink moves into an empty
+        # cell) or into a cycle (a rotation of three or more commits, a swap of two does not).
+        hops, path_of, in_tree, on_rotation = [0] * n, [None] * n, [False] * n, [False] * n
+        for i in range(n):
+            path, seen = [i], {i: 0}
+            j = i
+            while successor[j] != j:
+                j = successor[j]
+                if j in seen:
+                    cycle = path[seen[j]:]
+                    if i in cycle and len(cycle) > 2:
+                        on_rotation[i] = True
+                    break
+                seen[j] = len(path)
+                path.append(j)
+            else:
+                if into_empty[j]:
+                    in_tree[i], hops[i], path_of[i] = True, len(path) - 1, path
+        # Trees: the deepest chain through each agent; per target cell the entrant with the deepest
+        # chain wins (ties: the lowest index); an agent commits when all agents ahead of it won.
+        deepest = [-1] * n
+        for i in range(n):
+            if in_tree[i]:
+                for j in path_of[i]:
+                    deepest[j] = max(deepest[j], hops[i])
+        key = [1 + deepest[i] * (n + 1) + (n - i) if in_tree[i] else 0 for i in range(n)]
+        best_key: dict[int, int] = {}
+        for i in range(n):
+            if moving[i] and key[i] > best_key.get(target[i], 0):
+                best_key[target[i]] = key[i]
+        selected = [in_tree[i] and key[i] == best_key[target[i]] for i in range(n)]
+        chain_ok = [in_tree[i] and all(selected[j] for j in path_of[i]) for i in range(n)]
+        moves = [moving[i] and (chain_ok[i] or on_rotation[i]) for i in range(n)]
+        ties = 0
+        for i in range(n):
+            if in_tree[i] and not selected[i] and deepest[i] == (best_key[target[i]] - 1) // (n + 1) \
+                    and (into_empty[i] or chain_ok[successor[i]]):
+                ties += 1
+        return moves, ties
+
+    def settle(self, state: WarehouseState, reward: list[float], has_delivered: list[bool],
+               agent_grid: np.ndarray, shelf_grid: np.ndarray,
+               draws: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, int]:
+        """Deliveries goal by goal (as :func:`dynamics.settle`), updating ``reward`` and
+        ``has_delivered`` in place: ``(request_queue, requested, deliveries)``."""
+        n, n_shelves = self.n, self.n_shelves
+        queue = state.request_queue[0].tolist() if self.goals else []
+        if not any(shelf_grid.item(goal) in queue for goal in self.goals):
+            return state.request_queue, state.requested, 0
+        uniforms = draws[0].tolist()
+        reward_type = self.rules.reward_type
+        deliveries = 0
+        for goal in self.goals:
+            shelf = shelf_grid.item(goal)
+            if shelf not in queue:
+                continue
+            replacement = self.draw_unrequested(queue, uniforms[deliveries])
+            queue[queue.index(shelf)] = replacement
+            deliveries += 1
+            agent = agent_grid.item(goal)
+            if reward_type == RewardType.GLOBAL:
+                reward[:] = [r + 1.0 for r in reward]
+            elif agent < n:
+                if reward_type == RewardType.INDIVIDUAL:
+                    reward[agent] += 1.0
+                else:
+                    reward[agent] += 0.5
+                    has_delivered[agent] = True
+        requested = torch.zeros(1, n_shelves + 1, dtype=torch.bool)
+        requested[0, queue] = True
+        return torch.tensor([queue]), requested, deliveries
+
+    def draw_unrequested(self, queue: list[int], uniform: float) -> int:
+        """The ``floor(u * n_candidates)``-th unrequested shelf, as :func:`dynamics._draw_unrequested`
+        (the product in float32, as the tensor form computes it)."""
+        answer = min(int(np.float32(uniform) * np.float32(self.n_candidates)), self.n_candidates - 1)
+        for requested_shelf in sorted(queue):
+            answer += requested_shelf <= answer
+        return answer
