@@ -8,6 +8,7 @@ from rware_reference import PARITY_CASES, TOGGLE_HEAVY, run_parity
 from tensordict import TensorDict
 
 from warehouse_marl.envs import RwareEnv
+from warehouse_marl.envs.rware import rware_env
 
 OPEN_LAYOUT = """
 x....
@@ -18,12 +19,17 @@ x....
 """
 
 
-def _pair(task, overrides, seed=0):
-    """The same warehouse twice: stepped on Python ints, and by the batched tensor step."""
-    one, batched = (RwareEnv(task, num_envs=1, seed=seed, **overrides) for _ in range(2))
-    batched._one_env_step = None
-    assert one._one_env_step is not None
-    return one, batched
+@pytest.fixture
+def pair(monkeypatch):
+    def make(task, overrides, seed=0):
+        """The same warehouse twice: stepped on Python ints, and by the batched tensor step."""
+        one = RwareEnv(task, num_envs=1, seed=seed, **overrides)
+        with monkeypatch.context() as patch:
+            patch.setattr(rware_env, "MAX_AGENTS", 0)  # (what a batch larger than one runs)
+            batched = RwareEnv(task, num_envs=1, seed=seed, **overrides)
+        assert one._one_env_step is not None and batched._one_env_step is None
+        return one, batched
+    return make
 
 
 def _assert_same_state(one: RwareEnv, batched: RwareEnv, where: str) -> None:
@@ -55,16 +61,16 @@ def _step_both(one, batched, steps, probs, seed):
 
 
 @pytest.mark.parametrize("case_id, task, overrides, probs", PARITY_CASES, ids=[c[0] for c in PARITY_CASES])
-def test_one_env_step_equals_the_batched_step(case_id, task, overrides, probs):
+def test_one_env_step_equals_the_batched_step(pair, case_id, task, overrides, probs):
     """Random play (with resets) from the same seed: identical states, outputs and stats every step."""
-    one, batched = _pair(task, overrides)
+    one, batched = pair(task, overrides)
     _step_both(one, batched, 150, probs or TOGGLE_HEAVY, seed=1)
 
 
 @pytest.mark.parametrize("reward_type", ["individual", "global", "twostage"])
-def test_one_env_step_equals_the_batched_step_in_a_crowd(reward_type):
+def test_one_env_step_equals_the_batched_step_in_a_crowd(pair, reward_type):
     """An open floor nearly full of agents moving forward: chains, rotations, swaps and ties every step."""
-    one, batched = _pair(None, {"layout": OPEN_LAYOUT, "n_agents": 18, "request_queue_size": 1,
+    one, batched = pair(None, {"layout": OPEN_LAYOUT, "n_agents": 18, "request_queue_size": 1,
                                 "reward_type": reward_type, "max_steps": 60})
     _step_both(one, batched, 300, (0.05, 0.7, 0.1, 0.1, 0.05), seed=2)
 
@@ -86,9 +92,9 @@ def _set(env, positions, directions):
     ("longest chain wins the cell", [(1, 1), (3, 1), (4, 1)], [3, 2, 2], [(1, 1), (2, 1), (3, 1)]),
     ("equal chains: the lower index wins", [(1, 1), (3, 1)], [3, 2], [(2, 1), (3, 1)]),
 ])
-def test_one_env_collisions_by_hand(case, positions, directions, expected):
+def test_one_env_collisions_by_hand(pair, case, positions, directions, expected):
     """Hand-computed outcomes of the collision rules (movement.py), on both forms of the step."""
-    for env in _pair(None, {"layout": OPEN_LAYOUT, "n_agents": len(positions), "request_queue_size": 1}):
+    for env in pair(None, {"layout": OPEN_LAYOUT, "n_agents": len(positions), "request_queue_size": 1}):
         env.reset()
         td = _set(env, positions, directions)
         td["agents", "action"] = torch.ones(1, len(positions), dtype=torch.int64)  # all FORWARD

@@ -99,6 +99,7 @@ class BatchedWarehouseEnv(EnvBase):
         self._make_specs()
         self._action_spec_leaf = self.full_action_spec[self.group, "action"]
         self._observe = self._make_observe()
+        self._observe_without_state = self._make_observe(include_state=False)
         self.set_seed(draw_seed() if seed is None else seed)
 
     @property
@@ -132,9 +133,12 @@ class BatchedWarehouseEnv(EnvBase):
         """The uniform draws ``[B, k]`` one step of the rules consumes."""
         raise NotImplementedError
 
-    def _transition(self, state: NamedTuple, actions: torch.Tensor, draws: torch.Tensor):
+    def _transition(self, state: NamedTuple, actions: torch.Tensor, draws: torch.Tensor,
+                    observe: Callable[[NamedTuple], dict] | None = None):
         """One step of the pure rules: ``(new state, info, observed)``; ``info`` holds ``reward`` ``[B, n]``,
-        ``truncated`` ``[B]`` and each of :attr:`stat_keys` ``[B]``; ``observed`` is :meth:`_make_observe`'s."""
+        ``truncated`` ``[B]`` and each of :attr:`stat_keys` ``[B]``; ``observed`` is :meth:`_make_observe`'s.
+        An eager step observes with ``observe`` where given (a compiled one may ignore it: its graph
+        holds the env's own observation)."""
         raise NotImplementedError
 
     def _state_to_tensordict(self, state: NamedTuple) -> TensorDict:
@@ -168,10 +172,11 @@ class BatchedWarehouseEnv(EnvBase):
             shape=(B,), device=device)
 
     # ------------------------------------------------------------------ output
-    def _make_observe(self) -> Callable[[NamedTuple], dict]:
-        """The pure ``state -> {"observation", "action_mask"?, "state"?}`` (a closure, so it compiles)."""
+    def _make_observe(self, include_state: bool = True) -> Callable[[NamedTuple], dict]:
+        """The pure ``state -> {"observation", "action_mask"?, "state"?}`` (a closure, so it compiles);
+        ``include_state=False`` leaves the global state out even where the env emits it."""
         observation, observer = self._make_observation(), self.observer
-        include_state, action_mask = self.include_state, self.emit_action_mask
+        include_state, action_mask = include_state and self.include_state, self.emit_action_mask
 
         def observe(state: NamedTuple) -> dict:
             out = {"observation": observation(state)}
@@ -237,8 +242,11 @@ class BatchedWarehouseEnv(EnvBase):
         self._state = self._initial_state(self.num_envs)
         return self._observe(self._state)
 
-    def advance(self, actions: torch.Tensor) -> tuple[dict, NamedTuple]:
+    def advance(self, actions: torch.Tensor, global_state: bool = True) -> tuple[dict, NamedTuple]:
         """One step of all ``B`` envs: ``(observed, info)`` as :meth:`_transition` returns them.
+
+        ``global_state=False``: ``observed`` may lack ``"state"`` (an eager step skips it; what a
+        PettingZoo adapter asks for, computing it only when ``state()`` is called).
 
         ``actions`` must already be valid (int64 on the env's device, the action spec's shape and
         range): this is the unchecked core of ``step``, for callers that checked them (``step`` via
@@ -247,7 +255,8 @@ class BatchedWarehouseEnv(EnvBase):
         """
         if self._state is None:
             raise RuntimeError("advance() needs a state: call restart() or reset() first")
-        self._state, info, observed = self._transition(self._state, actions, self._step_draws())
+        observe = None if global_state else self._observe_without_state
+        self._state, info, observed = self._transition(self._state, actions, self._step_draws(), observe)
         return observed, info
 
     def _checked_actions(self, actions: Any) -> torch.Tensor:

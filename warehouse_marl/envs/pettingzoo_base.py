@@ -104,7 +104,7 @@ class BatchedParallelEnv(ParallelEnv):
             RuntimeError: no live agents (call ``reset()``).
         """
         action_tensor = self._action_tensor(actions)
-        observed, info = self._env.advance(action_tensor)
+        observed, info = self._env.advance(action_tensor, global_state=False)  # state(): on demand
         self._last = observed
         rewards = info.reward[0].tolist()
         terminated, truncated = False, bool(info.truncated[0])  # every limit is a truncation
@@ -162,6 +162,8 @@ class BatchedParallelEnv(ParallelEnv):
             raise NotImplementedError("state() needs include_state=True (the default)")
         if self._last is None:
             raise RuntimeError("state() needs an episode: call reset() first")
+        if "state" not in self._last:  # the step skipped it (most callers never ask)
+            self._last["state"] = self._env.observer.global_state(self._env._current_state("state()"))
         return self._last["state"][0].cpu().numpy().copy()
 
     def close(self) -> None:

@@ -76,6 +76,7 @@ class ContinuousWarehouseEnv(BatchedWarehouseEnv):
         self.rules = dynamics.Rules.from_config(config)
         self.observer = Observer(config, self.layout, self.rules)
         self._rules_step = self._make_rules_step()
+        self._compiled = compile_dynamics
         if compile_dynamics:
             options = {"cpp.simdlen": None} if self.device.type == "cpu" else None
             self._rules_step = torch.compile(private_code(self._rules_step), dynamic=False, options=options)
@@ -109,7 +110,11 @@ class ContinuousWarehouseEnv(BatchedWarehouseEnv):
 
         return rules_step
 
-    def _transition(self, state: ContinuousState, actions: torch.Tensor, draws: torch.Tensor):
+    def _transition(self, state: ContinuousState, actions: torch.Tensor, draws: torch.Tensor,
+                    observe: Callable | None = None):
+        if observe is not None and not self._compiled:
+            state, info = dynamics.transition(self.layout, self.rules, state, actions, draws)
+            return state, info, observe(state)
         return self._rules_step(state, actions, draws)
 
     def _initial_state(self, batch: int) -> ContinuousState:

@@ -24,10 +24,16 @@ import torch
 
 from warehouse_marl.envs.rware.dynamics import Rules
 from warehouse_marl.envs.rware.geometry import Geometry
+from warehouse_marl.envs.rware.observations import ObservationBuilder
 from warehouse_marl.envs.rware.types import Action, RewardType, StepInfo, WarehouseState
 
 MAX_AGENTS = 32
 FORWARD, TOGGLE_LOAD = int(Action.FORWARD), int(Action.TOGGLE_LOAD)
+
+
+def _tensor(values: list, dtype=np.int64) -> torch.Tensor:
+    """A new tensor of Python values (through numpy: ``torch.tensor(list)`` costs ~4x as much)."""
+    return torch.from_numpy(np.array(values, dtype=dtype))
 
 
 class OneEnvStep:
@@ -54,11 +60,12 @@ class OneEnvStep:
         n, n_shelves, rules = self.n, self.n_shelves, self.rules
         if rules.msg_bits > 0:
             message = actions[..., 1:].to(torch.float32)
-            act = actions[0, :, 0].tolist()
+            act = [row[0] for row in actions.tolist()[0]]
         else:
             message = state.message
-            act = actions[0].tolist()
-        cell, heading, carried = state.agent_cell[0].tolist(), state.agent_dir[0].tolist(), state.carried_shelf[0].tolist()
+            act = actions.tolist()[0]
+        # (``t.tolist()[0]``, not ``t[0].tolist()``: the index is a tensor op of its own)
+        cell, heading, carried = state.agent_cell.tolist()[0], state.agent_dir.tolist()[0], state.carried_shelf.tolist()[0]
         agent_grid, shelf_grid = state.agent_grid.numpy()[0], state.shelf_grid.numpy()[0]
         carrying = [c < n_shelves for c in carried]
 
@@ -80,7 +87,7 @@ class OneEnvStep:
         new_heading = [turn[a][h] for a, h in zip(act, heading)]
 
         # Pick up and drop (only off the highways), at the agent's cell before the step.
-        has_delivered = state.has_delivered[0].tolist()
+        has_delivered = state.has_delivered.tolist()[0]
         reward = [0.0] * n
         new_carried = list(carried)
         toggled = False
@@ -122,20 +129,16 @@ class OneEnvStep:
         truncated = bool((rules.max_steps and step_count >= rules.max_steps)
                          or (rules.max_inactivity_steps and inactive_steps >= rules.max_inactivity_steps))
 
-        long = torch.int64
         new_state = state._replace(
-            agent_cell=torch.tensor([new_cell]) if new_cell != cell else state.agent_cell,
-            agent_dir=torch.tensor([new_heading]) if new_heading != heading else state.agent_dir,
-            carried_shelf=torch.tensor([new_carried]) if toggled else state.carried_shelf,
-            has_delivered=torch.tensor([has_delivered]) if toggled or deliveries else state.has_delivered,
+            agent_cell=_tensor([new_cell]) if new_cell != cell else state.agent_cell,
+            agent_dir=_tensor([new_heading]) if new_heading != heading else state.agent_dir,
+            carried_shelf=_tensor([new_carried]) if toggled else state.carried_shelf,
+            has_delivered=_tensor([has_delivered], np.bool_) if toggled or deliveries else state.has_delivered,
             message=message, request_queue=queue, requested=requested,
-            step_count=torch.tensor([step_count]), inactive_steps=torch.tensor([inactive_steps]))
-        info = StepInfo(reward=torch.tensor([reward], dtype=torch.float32),
-                        deliveries=torch.tensor([deliveries], dtype=long),
-                        blocked_moves=torch.tensor([blocked_moves], dtype=long),
-                        idle_agents=torch.tensor([idle_agents], dtype=long),
-                        chain_ties=torch.tensor([chain_ties], dtype=long),
-                        truncated=torch.tensor([truncated]))
+            step_count=_tensor([step_count]), inactive_steps=_tensor([inactive_steps]))
+        info = StepInfo(reward=_tensor([reward], np.float32), deliveries=_tensor([deliveries]),
+                        blocked_moves=_tensor([blocked_moves]), idle_agents=_tensor([idle_agents]),
+                        chain_ties=_tensor([chain_ties]), truncated=_tensor([truncated], np.bool_))
         return new_state, info
 
     def resolve(self, cell: list[int], target: list[int], agent_grid: np.ndarray) -> tuple[list[bool], int]:
@@ -199,10 +202,10 @@ class OneEnvStep:
         """Deliveries goal by goal (as :func:`dynamics.settle`), updating ``reward`` and
         ``has_delivered`` in place: ``(request_queue, requested, deliveries)``."""
         n, n_shelves = self.n, self.n_shelves
-        queue = state.request_queue[0].tolist() if self.goals else []
+        queue = state.request_queue.tolist()[0] if self.goals else []
         if not any(shelf_grid.item(goal) in queue for goal in self.goals):
             return state.request_queue, state.requested, 0
-        uniforms = draws[0].tolist()
+        uniforms = draws.tolist()[0]
         reward_type = self.rules.reward_type
         deliveries = 0
         for goal in self.goals:
@@ -221,9 +224,9 @@ class OneEnvStep:
                 else:
                     reward[agent] += 0.5
                     has_delivered[agent] = True
-        requested = torch.zeros(1, n_shelves + 1, dtype=torch.bool)
+        requested = np.zeros((1, n_shelves + 1), dtype=np.bool_)
         requested[0, queue] = True
-        return torch.tensor([queue]), requested, deliveries
+        return _tensor([queue]), torch.from_numpy(requested), deliveries
 
     def draw_unrequested(self, queue: list[int], uniform: float) -> int:
         """The ``floor(u * n_candidates)``-th unrequested shelf, as :func:`dynamics._draw_unrequested`
@@ -232,3 +235,41 @@ class OneEnvStep:
         for requested_shelf in sorted(queue):
             answer += requested_shelf <= answer
         return answer
+
+
+class OneEnvFlatObservation:
+    """``ObservationBuilder.flattened`` for a batch of one, on numpy copies of the builder's tables:
+    ``state -> [1, n, 8 + K * (7 + msg_bits)]`` float32 (about 15 numpy operations of ~1 µs instead of
+    ~35 tensor ops of ~3 µs; the same table lookups, so the same values, which the tests compare)."""
+
+    def __init__(self, observer: ObservationBuilder):
+        self.n, self.n_shelves, self.msg_bits = observer.n_agents, observer.n_shelves, observer.msg_bits
+        self.window = observer.geometry.window.numpy()
+        self.cell_table = observer.cell_table.numpy()
+        # own features [x, y, carrying, direction one-hot, on_highway] by (cell, heading, carrying)
+        coordinates, highway = observer.cell_coordinates.numpy(), observer.cell_highway.numpy()
+        n_cells = coordinates.shape[0]
+        own = np.zeros((n_cells, 4, 2, 8), dtype=np.float32)
+        own[..., 0:2] = coordinates[:, None, None, :]
+        own[:, :, 1, 2] = 1.0
+        own[:, np.arange(4), :, 3 + np.arange(4)] = 1.0
+        own[..., 7] = highway[:, None, None]
+        self.own_table = own
+        # window shelf code (0 none, 1 shelf, 2 requested) = present + requested, by shelf index
+        self.shelf_present = (np.arange(self.n_shelves + 1) < self.n_shelves).astype(np.int64)
+
+    def __call__(self, state: WarehouseState) -> torch.Tensor:
+        n = self.n
+        cell, heading = state.agent_cell.numpy()[0], state.agent_dir.numpy()[0]
+        carrying = state.carried_shelf.numpy()[0] < self.n_shelves
+        cells = cell[:, None] + self.window  # [n, K]
+        agents = state.agent_grid.numpy()[0][cells]
+        shelves = state.shelf_grid.numpy()[0][cells]
+        agent_code = np.append(heading + 1, 0)[agents]  # 0 no agent, else 1 + heading
+        shelf_code = (self.shelf_present + state.requested.numpy()[0])[shelves]
+        window = self.cell_table[agent_code * 3 + shelf_code]  # [n, K, 7]
+        if self.msg_bits:
+            message = np.concatenate([state.message.numpy()[0], np.zeros((1, self.msg_bits), np.float32)])
+            window = np.concatenate([window[..., :5], message[agents], window[..., 5:]], -1)
+        own = self.own_table[cell, heading, carrying.astype(np.int64)]
+        return torch.from_numpy(np.concatenate([own, window.reshape(n, -1)], -1)[None])

@@ -38,7 +38,7 @@ from warehouse_marl.envs.rware import dynamics
 from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
 from warehouse_marl.envs.rware.geometry import Geometry
 from warehouse_marl.envs.rware.observations import ObservationBuilder
-from warehouse_marl.envs.rware.one_env import MAX_AGENTS, OneEnvStep
+from warehouse_marl.envs.rware.one_env import MAX_AGENTS, OneEnvFlatObservation, OneEnvStep
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
 from warehouse_marl.envs.rware.types import (
@@ -105,11 +105,11 @@ class RwareEnv(BatchedWarehouseEnv):
             config.normalised_coordinates, config.image_observation_layers, config.image_observation_directional,
         )
         self.replacement_draws: Callable[[], torch.Tensor] | None = None
-        self._plan, self._settle_and_observe = self._make_phases()
         # One warehouse, eager, on the CPU: the rules on Python ints (one_env.py says why, measured).
         self._one_env_step = OneEnvStep(self.geometry, self.rules) if (
             num_envs == 1 and self.device.type == "cpu" and not compile_dynamics
             and config.n_agents <= MAX_AGENTS) else None
+        self._plan, self._settle_and_observe = self._make_phases()
         if compile_dynamics:
             # Inner loops over n_agents (often 2) vectorise badly; the kernels are gather-bound.
             # Indices are valid by construction, so the per-gather bounds checks are dropped.
@@ -189,11 +189,12 @@ class RwareEnv(BatchedWarehouseEnv):
 
         return plan, settle_and_observe
 
-    def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor):
+    def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor,
+                    observe: Callable | None = None):
         """One step: the pure planning phase, the in-place grid update, the pure settling phase."""
         if self._one_env_step is not None:
             state, info = self._one_env_step(state, actions, draw)
-            return state, info, self._observe(state)
+            return state, info, (observe or self._observe)(state)
         plan = self._plan(state, actions)
         state = dynamics.apply_moves(self.geometry, self.rules, state, plan)
         return self._settle_and_observe(state, plan, draw)
@@ -201,7 +202,7 @@ class RwareEnv(BatchedWarehouseEnv):
     def _make_observation(self) -> Callable[[WarehouseState], Any]:
         observer, obs_type = self.observer, self.config.observation_type
         if obs_type == ObservationType.FLATTENED:
-            return observer.flattened
+            return observer.flattened if self._one_env_step is None else OneEnvFlatObservation(observer)
         if obs_type == ObservationType.IMAGE:
             return observer.image
         if obs_type == ObservationType.IMAGE_DICT:
