@@ -125,6 +125,10 @@ class BatchedWarehouseEnv(EnvBase):
         """The pure ``state -> ("agents", "observation")`` (a tensor or a dict of them)."""
         raise NotImplementedError
 
+    def _make_global_state(self) -> Callable[[NamedTuple], torch.Tensor]:
+        """The pure ``state -> "state"`` (default: ``observer.global_state``)."""
+        return self.observer.global_state
+
     def _initial_state(self, batch: int) -> NamedTuple:
         """``batch`` fresh warehouses drawn with :attr:`generator`."""
         raise NotImplementedError
@@ -175,7 +179,7 @@ class BatchedWarehouseEnv(EnvBase):
     def _make_observe(self, include_state: bool = True) -> Callable[[NamedTuple], dict]:
         """The pure ``state -> {"observation", "action_mask"?, "state"?}`` (a closure, so it compiles);
         ``include_state=False`` leaves the global state out even where the env emits it."""
-        observation, observer = self._make_observation(), self.observer
+        observation, observer, global_state = self._make_observation(), self.observer, self._make_global_state()
         include_state, action_mask = include_state and self.include_state, self.emit_action_mask
 
         def observe(state: NamedTuple) -> dict:
@@ -183,7 +187,7 @@ class BatchedWarehouseEnv(EnvBase):
             if action_mask:
                 out["action_mask"] = observer.action_mask(state)
             if include_state:
-                out["state"] = observer.global_state(state)
+                out["state"] = global_state(state)
             return out
 
         return observe
@@ -234,6 +238,15 @@ class BatchedWarehouseEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         return self._output(*self.advance(self._checked_actions(tensordict.get((self.group, "action"), None))))
+
+    def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:
+        """TorchRL's post-``_step`` pass (reshape the rewards, fill in missing done keys, and the type
+        checks with ``run_type_checks``) only where it can change something: ``_output`` builds every
+        done key and the reward in their specs' shapes (``check_env_specs`` in the tests holds it), so
+        without type checks the pass is skipped (~10 % of a step at ``num_envs=1``)."""
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict_out)
+        return next_tensordict_out
 
     # ------------------------------------------------------------------ the lean path (no TensorDict)
     def restart(self) -> dict:

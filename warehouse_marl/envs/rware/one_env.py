@@ -273,3 +273,26 @@ class OneEnvFlatObservation:
             window = np.concatenate([window[..., :5], message[agents], window[..., 5:]], -1)
         own = self.own_table[cell, heading, carrying.astype(np.int64)]
         return torch.from_numpy(np.concatenate([own, window.reshape(n, -1)], -1)[None])
+
+
+class OneEnvGlobalState:
+    """``ObservationBuilder.global_state`` for a batch of one, on numpy: ``state -> [1, 6, H, W]`` uint8."""
+
+    def __init__(self, observer: ObservationBuilder):
+        geometry = observer.geometry
+        self.n, self.n_shelves = observer.n_agents, observer.n_shelves
+        self.map_cells = geometry.map_cells.numpy()
+        self.goal_layer = observer.goal_layer.numpy()
+        self.shape = (1, 6, geometry.height, geometry.width)
+
+    def __call__(self, state: WarehouseState) -> torch.Tensor:
+        agents = state.agent_grid.numpy()[0][self.map_cells]
+        shelves = state.shelf_grid.numpy()[0][self.map_cells]
+        channels = np.empty((6, self.map_cells.shape[0]), dtype=np.uint8)
+        channels[0] = shelves < self.n_shelves
+        channels[1] = state.requested.numpy()[0][shelves]
+        channels[2] = agents < self.n
+        channels[3] = np.append(state.agent_dir.numpy()[0] + 1, 0)[agents]
+        channels[4] = np.append(state.carried_shelf.numpy()[0] < self.n_shelves, False)[agents]
+        channels[5] = self.goal_layer
+        return torch.from_numpy(channels.reshape(self.shape))

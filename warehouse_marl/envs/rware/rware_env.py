@@ -38,7 +38,7 @@ from warehouse_marl.envs.rware import dynamics
 from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
 from warehouse_marl.envs.rware.geometry import Geometry
 from warehouse_marl.envs.rware.observations import ObservationBuilder
-from warehouse_marl.envs.rware.one_env import MAX_AGENTS, OneEnvFlatObservation, OneEnvStep
+from warehouse_marl.envs.rware.one_env import MAX_AGENTS, OneEnvFlatObservation, OneEnvGlobalState, OneEnvStep
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
 from warehouse_marl.envs.rware.types import (
@@ -208,6 +208,9 @@ class RwareEnv(BatchedWarehouseEnv):
         if obs_type == ObservationType.IMAGE_DICT:
             return lambda state: {"image": observer.image(state), "features": observer.image_features(state)}
         return observer.dictionary
+
+    def _make_global_state(self) -> Callable[[WarehouseState], torch.Tensor]:
+        return self.observer.global_state if self._one_env_step is None else OneEnvGlobalState(self.observer)
 
     def _initial_state(self, batch: int) -> WarehouseState:
         # Draw in chunks so that huge layouts at large batch sizes stay within memory.

@@ -1,5 +1,6 @@
-"""The one-warehouse step on Python ints (envs/rware/one_env.py) against the reference and against the
-batched tensor step it stands in for at ``num_envs=1``."""
+"""Small batches: the one-warehouse step on Python ints (envs/rware/one_env.py) against the reference and
+against the batched tensor step it stands in for at ``num_envs=1``, and the TorchRL step pass the
+batched envs skip."""
 
 import numpy as np
 import pytest
@@ -7,7 +8,10 @@ import torch
 from rware_reference import PARITY_CASES, TOGGLE_HEAVY, run_parity
 from tensordict import TensorDict
 
+from torchrl.envs import EnvBase
+
 from warehouse_marl.envs import RwareEnv
+from warehouse_marl.envs.continuous import ContinuousWarehouseEnv
 from warehouse_marl.envs.rware import rware_env
 
 OPEN_LAYOUT = """
@@ -112,3 +116,17 @@ def test_one_env_parity_with_reference(case_id, task, overrides, probs):
     kwargs = {"action_probs": probs} if probs else {}
     report = run_parity(env, 120, seed=4, **kwargs)
     assert report.env_steps == 120
+
+
+@pytest.mark.parametrize("make", [lambda: RwareEnv("tiny-2ag", num_envs=3, seed=0, msg_bits=1),
+                                  lambda: ContinuousWarehouseEnv(num_envs=3, seed=0)], ids=["rware", "continuous"])
+def test_skipped_step_pass_would_change_nothing(make):
+    """``_step_proc_data`` is skipped without type checks: TorchRL's pass leaves our step output as it is."""
+    env = make()
+    td = env.rand_step(env.reset())
+    out = env._step(td)
+    processed = EnvBase._step_proc_data(env, out.clone())
+    assert set(processed.keys(True, True)) == set(out.keys(True, True))
+    for key in out.keys(True, True):
+        assert processed[key].shape == out[key].shape and torch.equal(processed[key], out[key]), key
+    assert env._step_proc_data(out) is out
