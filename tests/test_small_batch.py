@@ -130,3 +130,31 @@ def test_skipped_step_pass_would_change_nothing(make):
     for key in out.keys(True, True):
         assert processed[key].shape == out[key].shape and torch.equal(processed[key], out[key]), key
     assert env._step_proc_data(out) is out
+
+
+@pytest.mark.parametrize("make", [
+    lambda: RwareEnv("tiny-2ag", num_envs=1, seed=0),
+    lambda: RwareEnv("tiny-2ag", num_envs=4, seed=0, msg_bits=1, action_mask=True, max_steps=5),
+    lambda: RwareEnv("tiny-2ag", num_envs=2, seed=0, include_state=False, observation_type="dict"),
+    lambda: ContinuousWarehouseEnv(num_envs=2, seed=0, max_steps=5),
+], ids=["rware", "rware-mask-bits", "rware-dict-no-state", "continuous"])
+def test_lean_step_mdp_equals_torchrl(monkeypatch, make):
+    """The env's step_mdp gives what TorchRL's _StepMDP gives, on the plain layout (lean path) and on
+    one with a policy's extra key (TorchRL's path); through episode ends."""
+    from torchrl.envs.utils import _StepMDP
+
+    env = make()
+    general = _StepMDP(env, exclude_action=False)
+    torchrl_calls = []
+    monkeypatch.setattr(EnvBase, "_step_mdp", property(lambda self: torchrl_calls.append(1) or general))
+    td = env.reset()
+    for step in range(12):
+        td = env.step(env.rand_action(td))
+        for data in (td, td.clone().set(("agents", "logits"), torch.zeros(*td["agents"].batch_size, 3))):
+            ours, theirs = env._step_mdp(data), general(data)
+            assert set(ours.keys(True, True)) == set(theirs.keys(True, True)), step
+            assert ours.batch_size == theirs.batch_size and ours["agents"].batch_size == theirs["agents"].batch_size
+            for key in theirs.keys(True, True):
+                assert ours[key] is theirs[key] or torch.equal(ours[key], theirs[key]), (step, key)
+        td = env.maybe_reset(env._step_mdp(td))
+    assert len(torchrl_calls) == 12, "the lean path must serve the plain layout, TorchRL's the other"

@@ -248,6 +248,43 @@ class BatchedWarehouseEnv(EnvBase):
             return super()._step_proc_data(next_tensordict_out)
         return next_tensordict_out
 
+    @property
+    def _step_mdp(self) -> Callable[[TensorDictBase], TensorDictBase]:
+        """TorchRL's ``step_mdp`` (what ``step_and_maybe_reset`` and ``rollout`` call), with a lean path for
+        the one layout it meets in a plain loop: exactly the keys this env's ``reset`` / ``step`` write
+        plus the action. Then the result is built directly: the ``"next"`` observations, stats, global
+        state and done flags with the root's action, the same tensors TorchRL's ``_StepMDP`` places in
+        new containers (~25 % of a ``step_and_maybe_reset`` at ``num_envs=1``, ``benchmarks/README.md``).
+        Any other layout (a policy's extra keys, transforms, lazy stacks) goes to TorchRL's."""
+        lean = self.__dict__.get("_lean_step_mdp")
+        if lean is None:
+            lean = self.__dict__["_lean_step_mdp"] = self._make_lean_step_mdp()
+        return lean
+
+    def _make_lean_step_mdp(self) -> Callable[[TensorDictBase], TensorDictBase]:
+        group, general = self.group, (lambda: EnvBase._step_mdp.fget(self))
+        observed = {"observation"} | ({"action_mask"} if self.emit_action_mask else set())
+        root_keys = {group, STATS, *DONE_KEYS} | ({STATE} if self.include_state else set())
+        stat_keys = set(self.stat_keys)
+
+        def step_mdp(tensordict: TensorDictBase) -> TensorDictBase:
+            if (type(tensordict) is TensorDict and not tensordict._has_names()
+                    and tensordict.keys() == root_keys | {"next"}):
+                agents, next_td = tensordict._get_str(group, None), tensordict._get_str("next", None)
+                if (type(agents) is TensorDict and type(next_td) is TensorDict and agents.keys() == observed | {"action"}
+                        and next_td.keys() == root_keys and tensordict._get_str(STATS, None).keys() == stat_keys):
+                    next_agents = next_td._get_str(group, None)
+                    if type(next_agents) is TensorDict and next_agents.keys() == observed | {"reward"}:
+                        entries = {key: next_agents._get_str(key, None) for key in observed}
+                        entries["action"] = agents._get_str("action", None)
+                        out = {key: next_td._get_str(key, None) for key in root_keys if key != group}
+                        out[STATS] = out[STATS].copy()
+                        out[group] = _new_tensordict(entries, batch_size=agents.batch_size, device=agents.device)
+                        return _new_tensordict(out, batch_size=tensordict.batch_size, device=tensordict.device)
+            return general()(tensordict)
+
+        return step_mdp
+
     # ------------------------------------------------------------------ the lean path (no TensorDict)
     def restart(self) -> dict:
         """Fresh warehouses for all ``B`` envs; returns what :meth:`_make_observe` observes
