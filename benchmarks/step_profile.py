@@ -5,8 +5,8 @@ PettingZoo adapters, each layer of a step is timed on its own (eager, random act
 alternating rounds) and the pure parts' tensor ops are counted (ATen calls, with a
 ``TorchDispatchMode``):
 
-* rules: the family's pure transition without the observation (RWARE: ``dynamics.step``;
-  continuous: ``dynamics.transition``);
+* rules: the family's pure transition without the observation (RWARE: ``dynamics.step``, or at one
+  env the step on Python ints, ``one_env.OneEnvStep``; continuous: ``dynamics.transition``);
 * observe: the observation, action mask and global state of the new state;
 * output TensorDict: ``_output`` (the TensorDicts of one step);
 * TorchRL ``step``: ``env.step`` minus the three above (action check, ``_step_proc_data``, the
@@ -145,6 +145,8 @@ def main() -> None:
         env = RwareEnv("tiny-2ag", num_envs=num_envs, seed=0)
 
         def rware_rules(state, actions, draws, env=env):
+            if env._one_env_step is not None:  # one warehouse: the rules on Python ints (one_env.py)
+                return env._one_env_step(state, actions, draws)
             return rware_dynamics.step(env.geometry, env.rules, state, actions, draws)
 
         cases.append((f"RwareEnv tiny-2ag, num_envs={num_envs}", env, rware_rules,

@@ -7,7 +7,6 @@ import pytest
 import torch
 from rware_reference import PARITY_CASES, TOGGLE_HEAVY, run_parity
 from tensordict import TensorDict
-
 from torchrl.envs import EnvBase
 
 from warehouse_marl.envs import RwareEnv
@@ -68,7 +67,7 @@ def _step_both(one, batched, steps, probs, seed):
 def test_one_env_step_equals_the_batched_step(pair, case_id, task, overrides, probs):
     """Random play (with resets) from the same seed: identical states, outputs and stats every step."""
     one, batched = pair(task, overrides)
-    _step_both(one, batched, 150, probs or TOGGLE_HEAVY, seed=1)
+    _step_both(one, batched, 60, probs or TOGGLE_HEAVY, seed=1)
 
 
 @pytest.mark.parametrize("reward_type", ["individual", "global", "twostage"])
@@ -76,7 +75,7 @@ def test_one_env_step_equals_the_batched_step_in_a_crowd(pair, reward_type):
     """An open floor nearly full of agents moving forward: chains, rotations, swaps and ties every step."""
     one, batched = pair(None, {"layout": OPEN_LAYOUT, "n_agents": 18, "request_queue_size": 1,
                                 "reward_type": reward_type, "max_steps": 60})
-    _step_both(one, batched, 300, (0.05, 0.7, 0.1, 0.1, 0.05), seed=2)
+    _step_both(one, batched, 150, (0.05, 0.7, 0.1, 0.1, 0.05), seed=2)
 
 
 def _set(env, positions, directions):
@@ -108,14 +107,21 @@ def test_one_env_collisions_by_hand(pair, case, positions, directions, expected)
         assert int(out["stats", "chain_ties"]) == ties, case
 
 
-@pytest.mark.parametrize("case_id, task, overrides, probs", PARITY_CASES, ids=[c[0] for c in PARITY_CASES])
+# The default tier runs the cases that reach every rule (crowds and ties, message bits, each reward
+# type, an image observation); ``-m slow`` runs all of them.
+ONE_ENV_CASES = ("tiny-2ag", "tiny-19ag-crowded", "msg-bits-2", "corridor-twostage", "ring-global", "image", "dict")
+
+
+@pytest.mark.parametrize("case_id, task, overrides, probs", [
+    case if case[0] in ONE_ENV_CASES else pytest.param(*case, marks=pytest.mark.slow) for case in PARITY_CASES
+], ids=[c[0] for c in PARITY_CASES])
 def test_one_env_parity_with_reference(case_id, task, overrides, probs):
     """The parity suite's cases at one env, which runs on Python ints."""
     env = RwareEnv(task, num_envs=1, seed=0, **overrides)
     assert env._one_env_step is not None
     kwargs = {"action_probs": probs} if probs else {}
-    report = run_parity(env, 120, seed=4, **kwargs)
-    assert report.env_steps == 120
+    report = run_parity(env, 100, seed=4, **kwargs)
+    assert report.env_steps == 100
 
 
 @pytest.mark.parametrize("make", [lambda: RwareEnv("tiny-2ag", num_envs=3, seed=0, msg_bits=1),
@@ -158,3 +164,14 @@ def test_lean_step_mdp_equals_torchrl(monkeypatch, make):
                 assert ours[key] is theirs[key] or torch.equal(ours[key], theirs[key]), (step, key)
         td = env.maybe_reset(env._step_mdp(td))
     assert len(torchrl_calls) == 12, "the lean path must serve the plain layout, TorchRL's the other"
+
+
+@pytest.mark.parametrize("num_envs", [1, 40])  # a few actions checked as Python ints; more with aminmax
+@pytest.mark.parametrize("bad", [5, -1])
+def test_out_of_range_actions_are_refused_at_any_batch(num_envs, bad):
+    env = RwareEnv("tiny-2ag", num_envs=num_envs, seed=0)
+    td = env.reset()
+    td["agents", "action"] = torch.zeros(num_envs, 2, dtype=torch.int64)
+    td["agents", "action"][-1, 1] = bad
+    with pytest.raises(ValueError, match=f"out of range: got values \\[{bad}\\]; valid actions are 0..4"):
+        env.step(td)

@@ -335,7 +335,10 @@ class BatchedWarehouseEnv(EnvBase):
         if actions.dtype == torch.bool or actions.is_floating_point() or actions.is_complex():
             raise ValueError(f"{key} must hold integers (int64), got dtype {actions.dtype}")
         actions = actions.to(device=self.device, dtype=torch.int64)
-        if not isinstance(spec, MultiCategorical):  # (a MultiCategorical is a Categorical too)
+        if not isinstance(spec, MultiCategorical) and actions.numel() <= 64:
+            values = actions.view(-1).tolist()  # a few actions: two tensor ops fewer than aminmax's five
+            valid = min(values) >= 0 and max(values) < spec.space.n
+        elif not isinstance(spec, MultiCategorical):  # (a MultiCategorical is a Categorical too)
             low, high = torch.aminmax(actions)
             valid = bool((low >= 0) & (high < spec.space.n))
         else:
