@@ -64,7 +64,10 @@ class RwareEnv(BatchedWarehouseEnv):
         seed: seed of the environment's own generator (default: drawn from torch's global RNG).
         include_state: emit the global ``"state"`` grid (for mixers / centralised critics).
         action_mask: emit ``("agents", "action_mask")``.
-        compile_dynamics: ``torch.compile`` the pure step (faster; a few seconds to compile).
+        compile_dynamics: ``torch.compile`` the pure step (faster from a few hundred envs; a few seconds
+            to compile). Without it, one warehouse on the CPU (``num_envs=1``, at most
+            ``one_env.MAX_AGENTS`` agents) steps on Python ints (:mod:`~warehouse_marl.envs.rware.one_env`),
+            which is faster there than any compiled graph.
 
     Attributes:
         replacement_draws: optional callable returning ``[B, G]`` uniforms in ``[0, 1)`` for the
