@@ -175,3 +175,26 @@ def test_out_of_range_actions_are_refused_at_any_batch(num_envs, bad):
     td["agents", "action"][-1, 1] = bad
     with pytest.raises(ValueError, match=f"out of range: got values \\[{bad}\\]; valid actions are 0..4"):
         env.step(td)
+
+
+@pytest.mark.parametrize("adapter_and_env", ["rware", "continuous"])
+def test_adapter_state_on_demand_equals_the_torchrl_state(adapter_and_env):
+    """The adapters skip the global state in their steps and compute it when state() asks: it must be
+    the state the TorchRL env emits for the same step (same seed, same actions)."""
+    from warehouse_marl.envs.continuous import ContinuousWarehouseParallelEnv
+    from warehouse_marl.envs.rware.pettingzoo_env import RwareParallelEnv
+
+    if adapter_and_env == "rware":
+        adapter, env = RwareParallelEnv("tiny-4ag", seed=3), RwareEnv("tiny-4ag", num_envs=1, seed=3)
+    else:
+        adapter, env = ContinuousWarehouseParallelEnv(seed=3), ContinuousWarehouseEnv(num_envs=1, seed=3)
+    adapter.reset()
+    td = env.reset()
+    rng = np.random.default_rng(0)
+    for step in range(30):
+        assert step == 0 or "state" not in adapter._last, "the step computed the global state"
+        np.testing.assert_array_equal(adapter.state(), td["state"][0].numpy(), err_msg=f"step {step}")
+        actions = rng.integers(0, len(env.action_enum), size=(1, env.n_agents))
+        adapter.step({agent: int(actions[0, i]) for i, agent in enumerate(adapter.possible_agents)})
+        td["agents", "action"] = torch.as_tensor(actions)
+        td = env.step(td)["next"]
