@@ -107,6 +107,7 @@ class BatchedWarehouseEnv(EnvBase):
         self._make_specs()
         self._action_spec_leaf = self.full_action_spec[self.group, "action"]
         self._observe = self._make_observe()
+        self._observe_without_state = self._make_observe(include_state=False)
         self.set_seed(draw_seed() if seed is None else seed)
 
     @property
@@ -132,6 +133,10 @@ class BatchedWarehouseEnv(EnvBase):
         """The pure ``state -> ("agents", "observation")`` (a tensor or a dict of them)."""
         raise NotImplementedError
 
+    def _make_global_state(self) -> Callable[[NamedTuple], torch.Tensor]:
+        """The pure ``state -> "state"`` (default: ``observer.global_state``)."""
+        return self.observer.global_state
+
     def _initial_state(self, batch: int) -> NamedTuple:
         """``batch`` fresh warehouses drawn with :attr:`generator`."""
         raise NotImplementedError
@@ -140,9 +145,12 @@ class BatchedWarehouseEnv(EnvBase):
         """The uniform draws ``[B, k]`` one step of the rules consumes."""
         raise NotImplementedError
 
-    def _transition(self, state: NamedTuple, actions: torch.Tensor, draws: torch.Tensor):
+    def _transition(self, state: NamedTuple, actions: torch.Tensor, draws: torch.Tensor,
+                    observe: Callable[[NamedTuple], dict] | None = None):
         """One step of the pure rules: ``(new state, info, observed)``; ``info`` holds ``reward`` ``[B, n]``,
-        ``truncated`` ``[B]`` and each of :attr:`stat_keys` ``[B]``; ``observed`` is :meth:`_make_observe`'s."""
+        ``truncated`` ``[B]`` and each of :attr:`stat_keys` ``[B]``; ``observed`` is :meth:`_make_observe`'s.
+        An eager step observes with ``observe`` where given (a compiled one may ignore it: its graph
+        holds the env's own observation)."""
         raise NotImplementedError
 
     def _state_to_tensordict(self, state: NamedTuple) -> TensorDict:
@@ -176,17 +184,18 @@ class BatchedWarehouseEnv(EnvBase):
             shape=(B,), device=device)
 
     # ------------------------------------------------------------------ output
-    def _make_observe(self) -> Callable[[NamedTuple], dict]:
-        """The pure ``state -> {"observation", "action_mask"?, "state"?}`` (a closure, so it compiles)."""
-        observation, observer = self._make_observation(), self.observer
-        include_state, action_mask = self.include_state, self.emit_action_mask
+    def _make_observe(self, include_state: bool = True) -> Callable[[NamedTuple], dict]:
+        """The pure ``state -> {"observation", "action_mask"?, "state"?}`` (a closure, so it compiles);
+        ``include_state=False`` leaves the global state out even where the env emits it."""
+        observation, observer, global_state = self._make_observation(), self.observer, self._make_global_state()
+        include_state, action_mask = include_state and self.include_state, self.emit_action_mask
 
         def observe(state: NamedTuple) -> dict:
             out = {"observation": observation(state)}
             if action_mask:
                 out["action_mask"] = observer.action_mask(state)
             if include_state:
-                out["state"] = observer.global_state(state)
+                out["state"] = global_state(state)
             return out
 
         return observe
@@ -238,6 +247,52 @@ class BatchedWarehouseEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         return self._output(*self.advance(self._checked_actions(tensordict.get((self.group, "action"), None))))
 
+    def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:
+        """TorchRL's post-``_step`` pass (reshape the rewards, fill in missing done keys, and the type
+        checks with ``run_type_checks``) only where it can change something: ``_output`` builds every
+        done key and the reward in their specs' shapes (``check_env_specs`` in the tests holds it), so
+        without type checks the pass is skipped (~10 % of a step at ``num_envs=1``)."""
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict_out)
+        return next_tensordict_out
+
+    @property
+    def _step_mdp(self) -> Callable[[TensorDictBase], TensorDictBase]:
+        """TorchRL's ``step_mdp`` (what ``step_and_maybe_reset`` and ``rollout`` call), with a lean path for
+        the one layout it meets in a plain loop: exactly the keys this env's ``reset`` / ``step`` write
+        plus the action. Then the result is built directly: the ``"next"`` observations, stats, global
+        state and done flags with the root's action, the same tensors TorchRL's ``_StepMDP`` places in
+        new containers (~25 % of a ``step_and_maybe_reset`` at ``num_envs=1``, ``benchmarks/README.md``).
+        Any other layout (a policy's extra keys, transforms, lazy stacks) goes to TorchRL's."""
+        lean = self.__dict__.get("_lean_step_mdp")
+        if lean is None:
+            lean = self.__dict__["_lean_step_mdp"] = self._make_lean_step_mdp()
+        return lean
+
+    def _make_lean_step_mdp(self) -> Callable[[TensorDictBase], TensorDictBase]:
+        group, general = self.group, (lambda: EnvBase._step_mdp.fget(self))
+        observed = {"observation"} | ({"action_mask"} if self.emit_action_mask else set())
+        root_keys = {group, STATS, *DONE_KEYS} | ({STATE} if self.include_state else set())
+        stat_keys = set(self.stat_keys)
+
+        def step_mdp(tensordict: TensorDictBase) -> TensorDictBase:
+            if (type(tensordict) is TensorDict and not tensordict._has_names()
+                    and tensordict.keys() == root_keys | {"next"}):
+                agents, next_td = tensordict._get_str(group, None), tensordict._get_str("next", None)
+                if (type(agents) is TensorDict and type(next_td) is TensorDict and agents.keys() == observed | {"action"}
+                        and next_td.keys() == root_keys and tensordict._get_str(STATS, None).keys() == stat_keys):
+                    next_agents = next_td._get_str(group, None)
+                    if type(next_agents) is TensorDict and next_agents.keys() == observed | {"reward"}:
+                        entries = {key: next_agents._get_str(key, None) for key in observed}
+                        entries["action"] = agents._get_str("action", None)
+                        out = {key: next_td._get_str(key, None) for key in root_keys if key != group}
+                        out[STATS] = out[STATS].copy()
+                        out[group] = _new_tensordict(entries, batch_size=agents.batch_size, device=agents.device)
+                        return _new_tensordict(out, batch_size=tensordict.batch_size, device=tensordict.device)
+            return general()(tensordict)
+
+        return step_mdp
+
     # ------------------------------------------------------------------ the lean path (no TensorDict)
     def restart(self) -> dict:
         """Fresh warehouses for all ``B`` envs; returns what :meth:`_make_observe` observes
@@ -245,8 +300,11 @@ class BatchedWarehouseEnv(EnvBase):
         self._state = self._initial_state(self.num_envs)
         return self._observe(self._state)
 
-    def advance(self, actions: torch.Tensor) -> tuple[dict, NamedTuple]:
+    def advance(self, actions: torch.Tensor, global_state: bool = True) -> tuple[dict, NamedTuple]:
         """One step of all ``B`` envs: ``(observed, info)`` as :meth:`_transition` returns them.
+
+        ``global_state=False``: ``observed`` may lack ``"state"`` (an eager step skips it; what a
+        PettingZoo adapter asks for, computing it only when ``state()`` is called).
 
         ``actions`` must already be valid (int64 on the env's device, the action spec's shape and
         range): this is the unchecked core of ``step``, for callers that checked them (``step`` via
@@ -255,7 +313,8 @@ class BatchedWarehouseEnv(EnvBase):
         """
         if self._state is None:
             raise RuntimeError("advance() needs a state: call restart() or reset() first")
-        self._state, info, observed = self._transition(self._state, actions, self._step_draws())
+        observe = None if global_state else self._observe_without_state
+        self._state, info, observed = self._transition(self._state, actions, self._step_draws(), observe)
         return observed, info
 
     def _checked_actions(self, actions: Any) -> torch.Tensor:
@@ -284,7 +343,10 @@ class BatchedWarehouseEnv(EnvBase):
         if actions.dtype == torch.bool or actions.is_floating_point() or actions.is_complex():
             raise ValueError(f"{key} must hold integers (int64), got dtype {actions.dtype}")
         actions = actions.to(device=self.device, dtype=torch.int64)
-        if not isinstance(spec, MultiCategorical):  # (a MultiCategorical is a Categorical too)
+        if not isinstance(spec, MultiCategorical) and actions.numel() <= 64:
+            values = actions.view(-1).tolist()  # a few actions: two tensor ops fewer than aminmax's five
+            valid = min(values) >= 0 and max(values) < spec.space.n
+        elif not isinstance(spec, MultiCategorical):  # (a MultiCategorical is a Categorical too)
             low, high = torch.aminmax(actions)
             valid = bool((low >= 0) & (high < spec.space.n))
         else:

@@ -40,6 +40,7 @@ from warehouse_marl.envs.rware import dynamics
 from warehouse_marl.envs.rware.config import WarehouseConfig, make_config
 from warehouse_marl.envs.rware.geometry import Geometry
 from warehouse_marl.envs.rware.observations import FlatStateObservationBuilder, ObservationBuilder
+from warehouse_marl.envs.rware.one_env import MAX_AGENTS, OneEnvFlatObservation, OneEnvGlobalState, OneEnvStep
 from warehouse_marl.envs.rware.render import render_state
 from warehouse_marl.envs.rware.state_io import state_from_tensordict, state_to_tensordict
 from warehouse_marl.envs.rware.types import (
@@ -65,7 +66,10 @@ class RwareEnv(BatchedWarehouseEnv):
         seed: seed of the environment's own generator (default: drawn from torch's global RNG).
         include_state: emit the global ``"state"`` grid (for mixers / centralised critics).
         action_mask: emit ``("agents", "action_mask")``.
-        compile_dynamics: ``torch.compile`` the pure step (faster; a few seconds to compile).
+        compile_dynamics: ``torch.compile`` the pure step (faster from a few hundred envs; a few seconds
+            to compile). Without it, one warehouse on the CPU (``num_envs=1``, at most
+            ``one_env.MAX_AGENTS`` agents) steps on Python ints (:mod:`~warehouse_marl.envs.rware.one_env`),
+            which is faster there than any compiled graph.
         state_format: ``"grid"`` (the ``[B, 6, H, W]`` uint8 channels) or ``"flat"`` (the same values as one
             float32 vector ``[B, 6HW]``, what an MLP mixer or critic takes as it is):
             :class:`~warehouse_marl.envs.interop.StateFormat`.
@@ -114,6 +118,10 @@ class RwareEnv(BatchedWarehouseEnv):
             config.normalised_coordinates, config.image_observation_layers, config.image_observation_directional,
         )
         self.replacement_draws: Callable[[], torch.Tensor] | None = None
+        # One warehouse, eager, on the CPU: the rules on Python ints (one_env.py says why, measured).
+        self._one_env_step = OneEnvStep(self.geometry, self.rules) if (
+            num_envs == 1 and self.device.type == "cpu" and not compile_dynamics
+            and config.n_agents <= MAX_AGENTS) else None
         self._plan, self._settle_and_observe = self._make_phases()
         if compile_dynamics:
             # Inner loops over n_agents (often 2) vectorise badly; the kernels are gather-bound.
@@ -197,8 +205,12 @@ class RwareEnv(BatchedWarehouseEnv):
 
         return plan, settle_and_observe
 
-    def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor):
+    def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor,
+                    observe: Callable | None = None):
         """One step: the pure planning phase, the in-place grid update, the pure settling phase."""
+        if self._one_env_step is not None:
+            state, info = self._one_env_step(state, actions, draw)
+            return state, info, (observe or self._observe)(state)
         plan = self._plan(state, actions)
         state = dynamics.apply_moves(self.geometry, self.rules, state, plan)
         return self._settle_and_observe(state, plan, draw)
@@ -206,12 +218,20 @@ class RwareEnv(BatchedWarehouseEnv):
     def _make_observation(self) -> Callable[[WarehouseState], Any]:
         observer, obs_type = self.observer, self.config.observation_type
         if obs_type == ObservationType.FLATTENED:
-            return observer.flattened
+            return observer.flattened if self._one_env_step is None else OneEnvFlatObservation(observer)
         if obs_type == ObservationType.IMAGE:
             return observer.image
         if obs_type == ObservationType.IMAGE_DICT:
             return lambda state: {"image": observer.image(state), "features": observer.image_features(state)}
         return observer.dictionary
+
+    def _make_global_state(self) -> Callable[[WarehouseState], torch.Tensor]:
+        if self._one_env_step is None:
+            return self.observer.global_state
+        grid = OneEnvGlobalState(self.observer)
+        if self.state_format == StateFormat.flat:
+            return lambda state: grid(state).flatten(1).to(torch.float32)
+        return grid
 
     def _initial_state(self, batch: int) -> WarehouseState:
         # Draw in chunks so that huge layouts at large batch sizes stay within memory.
