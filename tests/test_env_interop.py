@@ -137,13 +137,14 @@ def test_unity_render_says_why_it_cannot_draw():
 
 
 # ---------------------------------------------------------------------- state_format
-def test_rware_flat_state_is_the_grid_flattened_to_float32():
-    grid_env = RwareEnv("tiny-2ag", num_envs=3, seed=5)
-    flat_env = RwareEnv("tiny-2ag", num_envs=3, seed=5, state_format="flat")
+@pytest.mark.parametrize("num_envs", [1, 3], ids=["one-env-path", "batched"])
+def test_rware_flat_state_is_the_grid_flattened_to_float32(num_envs):
+    grid_env = RwareEnv("tiny-2ag", num_envs=num_envs, seed=5)
+    flat_env = RwareEnv("tiny-2ag", num_envs=num_envs, seed=5, state_format="flat")
     assert flat_env.state_format == StateFormat.flat and grid_env.state_format == StateFormat.grid
     spec = flat_env.observation_spec["state"]
     height, width = grid_env.layout.height, grid_env.layout.width
-    assert spec.shape == (3, 6 * height * width) and spec.dtype == torch.float32
+    assert spec.shape == (num_envs, 6 * height * width) and spec.dtype == torch.float32
     torch.manual_seed(0)
     grid_rollout = grid_env.rollout(20, break_when_any_done=False)
     torch.manual_seed(0)
