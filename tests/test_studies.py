@@ -150,7 +150,7 @@ def test_ray_launcher_configs_compose(launcher, address, task_cpus):
 
 
 def test_study_protocols_set_the_episode_length_and_the_budget():
-    assert study_names() == ["continuous", "mpe", "paper"]
+    assert study_names() == ["continuous", "mpe", "paper", "scale"]
     assert (protocol_episode_steps("paper"), protocol_episode_steps("standard")) == (100, 500)
     paper = settings("study=paper", "experiment=qmix_gru_paper_default", "study.frames=200000")
     assert paper.env.overrides.max_steps == 100 and paper.train.total_frames == 200_000
@@ -173,7 +173,7 @@ def test_study_protocols_set_the_episode_length_and_the_budget():
         settings("study=paper", "study.seeds=0")
 
 
-@pytest.mark.parametrize("study", ["continuous", "mpe", "paper"])
+@pytest.mark.parametrize("study", ["continuous", "mpe", "paper"])  # scale's sections: tests/test_scale_study.py
 def test_every_grid_entry_of_a_study_composes_and_the_study_is_a_multirun(study):
     config = compose_config(f"study={study}", "run_dir=unused", hydra_config=True)
     assert config.hydra.mode == RunMode.MULTIRUN
@@ -211,7 +211,7 @@ def test_the_eps50k_ablation_is_the_4x32_experiment_with_the_paper_default_sched
 def test_study_cli_rejects_an_unknown_study_and_names_the_valid_ones():
     from warehouse_marl.studies import main
 
-    with pytest.raises(SystemExit, match=r"unknown study 'papr'; valid choices: \['continuous', 'mpe', 'paper'\]"):
+    with pytest.raises(SystemExit, match=r"unknown study 'papr'; valid choices: \['continuous', 'mpe', 'paper', 'scale'\]"):
         main(["papr"])
     for own in ("study=mpe", "-m"):
         with pytest.raises(SystemExit, match="is set by the study itself"):

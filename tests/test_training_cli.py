@@ -349,7 +349,7 @@ def test_hydra_inspection_flags_show_the_config_with_and_without_a_sweep(sweep, 
     assert status == 0 and "== Configuration groups ==" in out and "algo: " in out and "name: iql" in out, err
 
 
-@pytest.mark.parametrize("study", ["continuous", "mpe", "paper"])
+@pytest.mark.parametrize("study", ["continuous", "mpe", "paper", "scale"])
 def test_a_study_is_a_multirun_of_the_training_app(study, run_app):
     """``warehouse-marl-study NAME`` runs ``warehouse-marl-train study=NAME``: a multirun without ``-m``."""
     status, out, err = run_app(f"study={study}", "--cfg", "hydra")

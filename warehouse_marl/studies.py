@@ -22,6 +22,7 @@ machine-independent files of a study's finished runs (``--all``: every run) into
 from __future__ import annotations
 
 import os
+import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -76,6 +77,62 @@ def study_command(name: str, overrides: Sequence[str]) -> list[str]:
     return [sys.executable, "-m", "warehouse_marl.train", f"study={name}", *overrides]
 
 
+SECTION_KEYS = ("experiment", "env", "overrides")
+GRID_KEYS = ("hydra.sweeper.params.experiment", "hydra.sweeper.params.env")
+
+
+def study_sections(name: str, overrides: Sequence[str]) -> dict[str, dict[str, list[str]]]:
+    """The sections of study ``name`` as composed with ``overrides`` (``study.sections``: section name ->
+    ``{"experiment": [...], "env": [...], "overrides": [...]}``), in the YAML's order; empty for a study
+    of one grid (``hydra.sweeper.params``).
+
+    A study of sections is the union of their grids (experiment x env x seed each), so that a method
+    runs only on the envs its section lists (conf/study/scale.yaml: VDN and QMIX up to 16 robots).
+    Raises SystemExit for a section without experiments or envs, an unknown section key, and an override
+    of the grid itself (``hydra.sweeper.params.experiment`` / ``env``: set ``study.sections.NAME.env=[...]``).
+    """
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    from warehouse_marl.training.config import register_schemas
+
+    register_schemas()
+    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+        config = compose(config_name="config", overrides=[f"study={name}", "run_dir=unused", *overrides])
+    sections = OmegaConf.to_container(config.study, resolve=False).get("sections") or {}
+    if not sections:
+        return {}
+    grid = [a for a in overrides if a.split("=")[0].lstrip("+~") in GRID_KEYS]
+    if grid:
+        raise SystemExit(f"warehouse-marl-study: {grid[0]!r}: study {name!r} sweeps its sections "
+                         f"({', '.join(sections)}); choose a section's grid with study.sections.NAME.env=[...] or "
+                         f"study.sections.NAME.experiment=[...], leave one out with ~study.sections.NAME")
+    out = {}
+    for section, spec in sections.items():
+        spec = dict(spec or {})
+        unknown = sorted(set(spec) - set(SECTION_KEYS))
+        if unknown:
+            raise SystemExit(f"warehouse-marl-study: study.sections.{section}.{unknown[0]} is not a section key; "
+                             f"valid keys: {list(SECTION_KEYS)}")
+        listed = {key: [str(value) for value in (spec.get(key) or [])] for key in SECTION_KEYS}
+        for key in ("experiment", "env"):
+            if not listed[key]:
+                raise SystemExit(f"warehouse-marl-study: study.sections.{section}.{key} is empty; a section lists "
+                                 f"the experiments and the envs it sweeps")
+        out[str(section)] = listed
+    return out
+
+
+def section_command(command_line: Sequence[str], name: str, section: dict[str, list[str]]) -> list[str]:
+    """The training app's command line for one section of a study: the study's command line with the
+    section's grid (quoted: a comma-separated list is one value of the sweeper's key), its overrides and
+    ``study.section=NAME`` (recorded in each run's config.yaml) before the user's overrides."""
+    head, user = list(command_line[:4]), list(command_line[4:])
+    grid = [f"hydra.sweeper.params.experiment='{','.join(section['experiment'])}'",
+            f"hydra.sweeper.params.env='{','.join(section['env'])}'"]
+    return [*head, *grid, *section["overrides"], f"study.section={name}", *user]
+
+
 def main(arguments: Sequence[str] | None = None) -> None:
     arguments = list(sys.argv[1:] if arguments is None else arguments)
     names = study_names()
@@ -101,11 +158,20 @@ def main(arguments: Sequence[str] | None = None) -> None:
         print(f"warehouse-marl-study: copied {len(copied)} files into {rest[1]}")
         return
     command_line = study_command(command, rest)
-    # The training app in this process's place (same pid, signals and exit status): the apps are
-    # siblings that never import each other, and the study is nothing but the app with study=NAME.
+    sections = study_sections(command, rest)
     sys.stdout.flush()
     sys.stderr.flush()
-    os.execv(command_line[0], command_line)
+    if not sections:
+        # The training app in this process's place (same pid, signals and exit status): the apps are
+        # siblings that never import each other, and the study is nothing but the app with study=NAME.
+        os.execv(command_line[0], command_line)
+    for name, section in sections.items():
+        print(f"warehouse-marl-study: section {name!r}: {', '.join(section['experiment'])} x "
+              f"{', '.join(section['env'])}", flush=True)
+        status = subprocess.call(section_command(command_line, name, section))
+        if status != 0:
+            raise SystemExit(f"warehouse-marl-study: section {name!r} failed (exit status {status}); the sections "
+                             f"before it are done: the same command again skips their finished runs")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,9 @@ One module per job:
 - :mod:`~warehouse_marl.reporting.aggregate`: IQM / mean with stratified-bootstrap confidence
   intervals, probability of improvement and learning-curve bands (all through ``rliable``), and the
   CSV / JSON tables;
-- :mod:`~warehouse_marl.reporting.plots`: one learning-curve PNG per section;
+- :mod:`~warehouse_marl.reporting.scale`: throughput (deliveries per robot-step) and compute per step
+  against the number of robots, with the travel-distance bound (the scale study's figures);
+- :mod:`~warehouse_marl.reporting.plots`: one learning-curve PNG per section, and the scale figures;
 - :mod:`~warehouse_marl.reporting.markdown`: ``report.md``;
 - :mod:`~warehouse_marl.reporting.tuning`: the tuning section (searches of ``warehouse-marl-tune``:
   Optuna's plots, the re-run table with Student-t intervals);

@@ -9,7 +9,10 @@
 
 Writes into OUT (default ``report``): ``report.md``, one ``curves_<env>_<length>steps.png`` per
 section, ``aggregate.csv`` (one row per section x variant), ``improvement.csv`` (one row per pair)
-and ``aggregate.json`` (all of it, per-seed runs and curves included). Run directories are only read.
+and ``aggregate.json`` (all of it, per-seed runs and curves included); for RWARE runs covering two or more
+fleet sizes, ``fleet_throughput_<length>steps.png`` (deliveries per robot-step against robots),
+``fleet_compute_<length>steps.png`` (ms per step against robots) and ``fleet.csv``
+(:mod:`warehouse_marl.reporting.scale`). Run directories are only read.
 Searches of ``warehouse-marl-tune`` (``tuning/*.db`` under a DIR, or ``--tuning STORAGE_URL``) add a
 tuning section. ``--format marl-eval`` writes ``OUT/marl_eval.json`` instead (InstaDeep marl-eval's
 JSON: ``reporting/marl_eval.py``). With ``--page FILE`` (formerly ``--readme``), also rewrites the marked results block of FILE
@@ -41,8 +44,9 @@ def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, 
     """
     from warehouse_marl.reporting.aggregate import aggregate, write_tables
     from warehouse_marl.reporting.markdown import render_report
-    from warehouse_marl.reporting.plots import plot_section
+    from warehouse_marl.reporting.plots import plot_fleet_compute, plot_fleet_throughput, plot_section
     from warehouse_marl.reporting.readme import check_markers, regenerate_command, replace_block, results_table
+    from warehouse_marl.reporting.scale import fleet_figures, render_fleet, write_fleet_table
     from warehouse_marl.reporting.tuning import find_tuning_storages, render_tuning, tuning_sections
 
     if reps < 1:
@@ -74,9 +78,19 @@ def make_report(dirs: Sequence[str | os.PathLike], out: Path, reps: int = 2000, 
         if any(curve.frames for curve in section.curves):
             images[section.slug] = plot_section(section, out / f"curves_{section.slug}.png").name
     write_tables(sections, skipped, out, settings)
+    fleets = fleet_figures(runs, reps=reps, seed=seed)
+    fleet_images = {}
+    for figure in fleets:
+        throughput = plot_fleet_throughput(figure, out / f"fleet_throughput_{figure.slug}.png")
+        compute = plot_fleet_compute(figure, out / f"fleet_compute_{figure.slug}.png")
+        fleet_images[figure.slug] = (throughput.name, compute.name if compute else None)
+    if fleets:
+        write_fleet_table(fleets, out / "fleet.csv")
     storages = list(dict.fromkeys([*find_tuning_storages(dirs), *tuning]))
     searches = tuning_sections(storages, out) if storages else []
     text = render_report(sections, skipped, settings, images)
+    if fleets:
+        text += "\n".join(render_fleet(fleets, fleet_images)) + "\n"
     if searches:
         text += "\n" + "\n".join(render_tuning(searches)) + "\n"
     report.write_text(text)

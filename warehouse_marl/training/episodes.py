@@ -8,6 +8,7 @@ divided by the number of agents (the unit of papers that report the mean over ag
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import torch
@@ -63,6 +64,34 @@ class EpisodeTracker:
         return finished
 
 
+class PolicyTimer:
+    """Wall time spent inside ``policy``'s calls while the context is open (``seconds``), measured by a
+    forward pre-hook and a forward hook on the module, so the policy object the env calls is the caller's
+    own (a wrapper would hide the module's attributes from TorchRL's rollout)."""
+
+    def __init__(self, policy: torch.nn.Module):
+        self.policy, self.seconds, self._started, self._handles = policy, 0.0, None, []
+
+    def __enter__(self) -> PolicyTimer:
+        if isinstance(self.policy, torch.nn.Module):
+            self._handles = [self.policy.register_forward_pre_hook(self._start),
+                             self.policy.register_forward_hook(self._stop)]
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for handle in self._handles:
+            handle.remove()
+        self._handles = []
+
+    def _start(self, *args) -> None:
+        self._started = time.perf_counter()
+
+    def _stop(self, *args) -> None:
+        if self._started is not None:
+            self.seconds += time.perf_counter() - self._started
+            self._started = None
+
+
 @torch.no_grad()
 def run_episodes(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Sequence[str] = (),
                  prefix: str = "eval", exploration: ExplorationType = ExplorationType.DETERMINISTIC) -> dict[str, float]:
@@ -71,9 +100,13 @@ def run_episodes(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Seq
 
     Returns ``<prefix>/team_return`` (mean over episodes; ``_std`` its spread), ``agent_return``
     (team / n_agents) and the mean of every statistic per episode. Only each environment's first
-    episode counts (an early end must not start a second one that is cut short).
+    episode counts (an early end must not start a second one that is cut short). ``<prefix>/ms_per_step``
+    is the policy's inference time per env-step of one environment: wall time inside the policy's calls
+    (the whole batch of environments at once) over the environments' steps, ``env.batch_size[0]`` per
+    call (the unit of the planner's ``planner/ms_per_step``); env stepping is not in it. Only for a
+    policy that is a ``torch.nn.Module`` (every algorithm's is).
     """
-    with set_exploration_type(exploration):
+    with set_exploration_type(exploration), PolicyTimer(policy) as timer:
         rollout = env.rollout(max_steps, policy, break_when_any_done=False)
     done = rollout.get(("next", "done"))[..., 0]
     first_episode = ((done.long().cumsum(1) - done.long()) == 0).float()  # [B, T]
@@ -82,6 +115,8 @@ def run_episodes(policy, env: EnvBase, info: EnvInfo, max_steps: int, stats: Seq
     results = {f"{prefix}/team_return": float(team.mean()), f"{prefix}/team_return_std": float(team.std()),
                f"{prefix}/agent_return": float(team.mean()) / info.n_agents}
     results.update({f"{prefix}/{name}": float(total.mean()) for name, total in totals.items()})
+    if isinstance(policy, torch.nn.Module):
+        results[f"{prefix}/ms_per_step"] = 1000 * timer.seconds / max(done.numel(), 1)
     return results
 
 

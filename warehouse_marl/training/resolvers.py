@@ -8,6 +8,8 @@ config. The resolvers, by the name a YAML file calls them:
 - ``protocol_episode_steps``: RWARE episode length of a study protocol (``paper`` 100, ``standard`` 500);
 - ``fraction``: a log / evaluation / checkpoint interval from a budget (:func:`fraction`);
 - ``budget_name``: a study directory's budget part (:func:`budget_name`);
+- ``study_budget``: a run's frames in a study with budgets by env and by algorithm (:func:`study_budget`);
+- ``budget_scale_name``: such a study directory's budget part (:func:`budget_scale_name`);
 - ``job_dir``: a sweep job's directory name (:func:`job_dir_name`);
 - ``output_dir``: the run's directory (:func:`output_dir`).
 """
@@ -43,6 +45,33 @@ def fraction(frames: int, parts: int) -> int:
 def budget_name(frames: int | None) -> str:
     """A study directory's budget part: ``200000_frames``, or ``tuned_frames`` when each run keeps its own."""
     return "tuned_frames" if frames is None else f"{int(frames)}_frames"
+
+
+def study_budget(budgets, fixed_budgets, env_name: str, algo_name: str, scale: float, frames_per_batch: int) -> int:
+    """A run's ``train.total_frames`` in a study whose budgets depend on the env (``conf/study/scale.yaml``).
+
+    ``fixed_budgets[algo_name]`` when the algorithm has one (methods that learn nothing: their frames
+    do not grow with the env's difficulty), else ``budgets[env_name]``; times ``scale``, rounded down
+    to whole batches of ``frames_per_batch`` (the loop collects whole batches), at least one batch.
+    A ValueError names an env without a budget and the envs that have one.
+    """
+    fixed_budgets, budgets = dict(fixed_budgets or {}), dict(budgets or {})
+    if algo_name in fixed_budgets:
+        frames = fixed_budgets[algo_name]
+    elif env_name in budgets:
+        frames = budgets[env_name]
+    else:
+        raise ValueError(f"study.budgets has no budget for env {env_name!r} (and study.fixed_budgets none for algo "
+                         f"{algo_name!r}); envs with a budget: {sorted(budgets)}: add study.budgets.{env_name}=FRAMES")
+    batch = int(frames_per_batch)
+    return max(int(int(frames) * float(scale)) // batch, 1) * batch
+
+
+def budget_scale_name(scale: float) -> str:
+    """The budget part of a directory of such a study: ``rung_budgets``, or ``rung_budgets_x0.001`` when
+    ``study.budget_scale`` is not 1 (a scaled grid never lands among the full one's runs)."""
+    scale = float(scale)
+    return "rung_budgets" if scale == 1.0 else f"rung_budgets_x{scale:g}"
 
 
 def job_dir_name(job_number, overrides) -> str:
@@ -85,6 +114,7 @@ def output_dir() -> str:
 
 RESOLVERS = {"choice": group_choice,
              "protocol_episode_steps": protocol_episode_steps, "fraction": fraction, "budget_name": budget_name,
+             "study_budget": study_budget, "budget_scale_name": budget_scale_name,
              "job_dir": job_dir_name, "output_dir": output_dir}
 
 

@@ -172,11 +172,26 @@ class StudySettings:
     frames: int | None = None
     seeds: int = 3
     protocol: Protocol | None = None
+    # Budgets that differ by env (conf/study/scale.yaml): frames per run by env name, frames per run by
+    # algorithm name where a method's budget does not depend on the env (random, the planner: they learn
+    # nothing), and a factor on both (a quick look at the whole grid: study.budget_scale=0.001). The
+    # study's YAML reads them into train.total_frames through the ``study_budget`` resolver.
+    budgets: dict[str, int] | None = None
+    fixed_budgets: dict[str, int] | None = None
+    budget_scale: float = 1.0
+    # A study made of several grids (experiments x envs each; warehouse_marl.studies runs one Hydra multirun
+    # per section): section name -> {"experiment": [...], "env": [...], "overrides": [...]}; ``section`` is
+    # the one this run belongs to.
+    sections: dict[str, Any] | None = None
+    section: str | None = None
 
     def __post_init__(self) -> None:
-        check_positive("study", seeds=self.seeds)
+        check_positive("study", seeds=self.seeds, budget_scale=self.budget_scale)
         if self.frames is not None:
             check_positive("study", frames=self.frames)
+        for name, table in (("budgets", self.budgets), ("fixed_budgets", self.fixed_budgets)):
+            for key, value in (table or {}).items():
+                check_positive(f"study.{name}", **{key: value})
         if self.protocol is not None:
             self.protocol = to_choice("study", "protocol", self.protocol, Protocol)
 

@@ -1,0 +1,85 @@
+# @package _global_
+# The scale study (issue 29): RWARE's ladder from 2 to 128 robots x {random, planner, ippo, mappo, vdn, qmix},
+# the communication cells of issue 30 at 16 and 32 robots, and the continuous warehouse at 16 robots;
+# study.seeds seeds each, greedy evaluation, 500-step RWARE episodes (200 in the continuous warehouse),
+# the action mask on. docs/studies.md ("The scale study") has the budget table and how it was measured.
+#
+#   warehouse-marl-study scale                                    # every section, one run after another
+#   WAREHOUSE_MARL_STUDIES=/data/studies warehouse-marl-study scale   # the runs outside the checkout
+#   warehouse-marl-study scale study.budget_scale=0.01 study.seeds=1   # the whole grid at 1 % of the budgets
+#   warehouse-marl-study scale '~study.sections.continuous'         # leave a section out
+#   warehouse-marl-study scale 'study.sections.ladder.env=[tiny_2ag,scale_8ag]'   # fewer rungs in a section
+#   warehouse-marl-study export studies/scale/rung_budgets results/scale
+#   warehouse-marl-report results/scale --out results/scale/report
+#
+# The grid is the union of its sections: warehouse-marl-study runs one Hydra multirun per section
+# (experiment x env x seed), all into one directory, so VDN and QMIX are never launched above 16 robots.
+study:
+  name: scale
+  frames: null  # the budget depends on the rung: study.budgets
+  seeds: 3
+  protocol: null  # each env's own episode length: 500 steps on RWARE's rungs, 200 in the continuous warehouse
+  # Frames per learning run, by rung (env name): one budget per rung for every learner, chosen so that
+  # its slowest learner's run takes <= 60 min on one core (benchmarks/scale_budgets.py measured frames per
+  # CPU-second; the table is in docs/studies.md). Multiples of 25,600 (IPPO's batch; QMIX's 640 divides it).
+  budgets:
+    tiny_2ag: 1_024_000
+    small_4ag: 1_024_000
+    medium_6ag: 1_024_000
+    scale_8ag: 1_024_000
+    scale_16ag: 512_000
+    scale_32ag: 256_000
+    scale_64ag: 128_000
+    scale_128ag: 51_200
+    continuous_large_16: 512_000
+  # Methods that learn nothing, by algo.name: one 500-step episode of collection in each of their
+  # warehouses (random 64, the planner 4), whatever the rung; their figure is the final greedy evaluation.
+  fixed_budgets:
+    random: 32_000
+    planner: 2_000
+  budget_scale: 1.0  # a factor on every budget (rounded down to whole batches, at least one)
+  sections:
+    ladder:
+      experiment: [random, planner, ippo, mappo]
+      env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag, scale_32ag, scale_64ag, scale_128ag]
+    # ---- ALLOCATION (issue 29, part 4): the lead adds the section below once env.task_allocation=true and
+    # conf/experiment/ippo_allocation.yaml / mappo_allocation.yaml are merged:
+    # allocation:
+    #   experiment: [ippo_allocation, mappo_allocation]
+    #   env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag, scale_32ag, scale_64ag, scale_128ag]
+    # ---- end ALLOCATION
+    value_decomposition:  # MLP agents on the concatenated observations; never above 16 robots (issue 29, part 3)
+      experiment: [vdn, qmix]
+      env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
+      overrides: [env.state=concat]
+    communication:  # issue 30, part 4: IPPO with learned messages and with one RWARE message bit, beside ladder's ippo
+      experiment: [ippo_tarmac, ippo_msg_bits]
+      env: [scale_16ag, scale_32ag]
+    continuous:  # the continuous warehouse at 16 robots (each algorithm's tuned settings, conf/tuning/)
+      experiment: [random, ippo, qmix_gru]
+      env: [continuous_large_16]
+env:
+  action_mask: true
+resume: auto
+train:
+  total_frames: ${study_budget:${study.budgets},${study.fixed_budgets},${env.name},${algo.name},${study.budget_scale},${algo.frames_per_batch}}
+  log_interval: ${fraction:${train.total_frames},20}
+  eval_interval: ${fraction:${train.total_frames},10}
+  checkpoint_interval: ${fraction:${train.total_frames},5}
+  eval_episodes: 16  # warehouses per greedy evaluation (the planner's costs ~0.15 s a step at 128 robots)
+  keep_checkpoints: 0  # checkpoints/last.pt is all a resume needs
+  progress_bar: false
+  gif: false
+hydra:
+  mode: MULTIRUN
+  sweep:
+    # WAREHOUSE_MARL_STUDIES puts the runs outside the checkout (a fresh clone does not lose them);
+    # hydra.sweep.dir=DIR sets the whole directory.
+    dir: ${oc.env:WAREHOUSE_MARL_STUDIES,studies}/${study.name}/${budget_scale_name:${study.budget_scale}}
+    subdir: ${hydra:runtime.choices.experiment}/${env.name}/seed_${seed}
+  sweeper:
+    params:
+      # warehouse-marl-study sets experiment and env from each section of study.sections
+      experiment: random
+      env: tiny_2ag
+      seed: range(0,${study.seeds})
