@@ -43,8 +43,20 @@ def compose_cell(experiment: str, env: str, overrides: list[str], run_dir: str):
     return to_settings(cfg)
 
 
-def measure_cell(experiment: str, env: str, overrides: list[str], batches: int) -> dict:
-    """Frames per CPU-second of collection + learning, CPU seconds per evaluation, peak RSS (MiB)."""
+def shrunk(config, shrink: int) -> list[str]:
+    """Overrides that divide a PPO learner's batch (warehouses, frames per batch, minibatch) by ``shrink``:
+    PPO's cost per frame is linear in the batch, so the frames per CPU-second stay those of the full batch
+    while a cell takes ``shrink`` times less. The evaluation keeps the study's warehouses."""
+    if hasattr(config.algo, "minibatch_size") and config.algo.num_envs >= 2 * shrink:
+        return [f"algo.num_envs={config.algo.num_envs // shrink}",
+                f"algo.frames_per_batch={config.algo.frames_per_batch // shrink}",
+                f"algo.minibatch_size={max(config.algo.minibatch_size // shrink, 1)}"]
+    return []
+
+
+def measure_cell(experiment: str, env: str, overrides: list[str], batches: int, shrink: int = 1) -> dict:
+    """Frames per CPU-second of collection + learning, CPU seconds per evaluation (the study's
+    ``train.eval_episodes`` warehouses), peak RSS (MiB)."""
     import torch
     from torchrl.collectors import Collector
 
@@ -53,6 +65,8 @@ def measure_cell(experiment: str, env: str, overrides: list[str], batches: int) 
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as run_dir:
         config = compose_cell(experiment, env, overrides, run_dir)
+        if shrink > 1:
+            config = compose_cell(experiment, env, [*overrides, *shrunk(config, shrink)], run_dir)
         fixed = config.algo.name in (config.study.fixed_budgets or {})
         budget = config.train.total_frames
         trainer = Trainer(config)
@@ -60,7 +74,7 @@ def measure_cell(experiment: str, env: str, overrides: list[str], batches: int) 
         batch_size = getattr(config.algo, "batch_size", 0) or 0
         warm = 1 + (math.ceil(batch_size / frames_per_batch) if trainer.parts.off_policy else 0)
         # learners: at least one IPPO batch's worth of frames (many small off-policy batches, each with its update)
-        measured = max(1, budget // frames_per_batch) if fixed else max(batches, math.ceil(STEP / frames_per_batch))
+        measured = max(1, budget // frames_per_batch) if fixed else max(batches, math.ceil(STEP / shrink / frames_per_batch))
         collector = Collector(trainer.env, trainer.parts.collection_policy, frames_per_batch=frames_per_batch,
                               total_frames=frames_per_batch * (warm + measured), trust_policy=True,
                               auto_register_policy_transforms=False)
@@ -76,12 +90,15 @@ def measure_cell(experiment: str, env: str, overrides: list[str], batches: int) 
         eval_cpu = time.process_time() - started
     return {"experiment": experiment, "env": env, "algo": config.algo.name, "fixed": fixed,
             "n_agents": trainer.env_info.n_agents, "frames_per_batch": frames_per_batch, "budget": budget,
-            "fps": measured * frames_per_batch / train_cpu, "eval_s": eval_cpu,
+            "fps": measured * frames_per_batch / train_cpu, "eval_s": eval_cpu, "shrink": shrink,
             "ms_per_step": evaluation.get("eval/ms_per_step"),
             "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def cells(only: list[str] | None, envs: list[str] | None) -> list[tuple[str, str, str, list[str]]]:
+def cells(only: list[str] | None, envs: list[str] | None,
+          experiments: list[str] | None) -> list[tuple[str, str, str, list[str]]]:
+    """The study's cells (section, experiment, env, the section's overrides), in the order of
+    ``experiments`` when given (the slowest learners first: they set the budgets)."""
     from warehouse_marl.studies import study_sections
 
     out = []
@@ -90,8 +107,10 @@ def cells(only: list[str] | None, envs: list[str] | None) -> list[tuple[str, str
             continue
         for experiment in section["experiment"]:
             for env in section["env"]:
-                if not envs or env in envs:
+                if (not envs or env in envs) and (not experiments or experiment in experiments):
                     out.append((name, experiment, env, section["overrides"]))
+    if experiments:
+        out.sort(key=lambda cell: experiments.index(cell[1]))
     return out
 
 
@@ -107,17 +126,26 @@ def main() -> None:
     parser.add_argument("--batches", type=int, default=2, help="measured batches per learner after the warm-up")
     parser.add_argument("--only", nargs="*", help="sections to measure (default: all)")
     parser.add_argument("--env", nargs="*", help="envs to measure (default: all)")
+    parser.add_argument("--experiments", nargs="*", help="experiments to measure, in this order (default: all)")
+    parser.add_argument("--shrink", type=int, default=1, help="divide PPO batches and the evaluation's warehouses "
+                        "by this (the frames per CPU-second of the full batch, in less time; see shrunk)")
+    parser.add_argument("--learners-only", action="store_true", help="skip the methods with a fixed budget")
+    parser.add_argument("--from-json", type=Path, default=None, help="rows measured earlier (JSON lines) to tabulate "
+                        "with the new ones")
     parser.add_argument("--out", type=Path, default=None, help="also write the rows as JSON lines here")
     parser.add_argument("--cell", nargs=3, metavar=("EXPERIMENT", "ENV", "OVERRIDES_JSON"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.cell:
         experiment, env, overrides = args.cell
-        print(json.dumps(measure_cell(experiment, env, json.loads(overrides), args.batches)))
+        print(json.dumps(measure_cell(experiment, env, json.loads(overrides), args.batches, args.shrink)))
         return
-    rows = []
-    for section, experiment, env, overrides in cells(args.only, args.env):
-        command = [sys.executable, __file__, "--batches", str(args.batches), "--cell", experiment, env,
-                   json.dumps(overrides)]
+    rows = [json.loads(line) for line in args.from_json.read_text().splitlines()] if args.from_json else []
+    done = {(row["section"], row["experiment"], row["env"]) for row in rows}
+    for section, experiment, env, overrides in cells(args.only, args.env, args.experiments):
+        if (section, experiment, env) in done or (args.learners_only and experiment in ("random", "planner")):
+            continue
+        command = [sys.executable, __file__, "--batches", str(args.batches), "--shrink", str(args.shrink),
+                   "--cell", experiment, env, json.dumps(overrides)]
         result = subprocess.run(command, capture_output=True, text=True,
                                 env={**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"})
         if result.returncode != 0:
@@ -131,6 +159,8 @@ def main() -> None:
             with open(args.out, "a") as handle:
                 handle.write(json.dumps(row) + "\n")
     budgets = {}
+    if not rows:
+        return
     for env in dict.fromkeys(row["env"] for row in rows):
         learners = [row for row in rows if row["env"] == env and not row["fixed"]]
         if learners:

@@ -206,3 +206,44 @@ def test_one_fleet_size_draws_no_scale_figure(tmp_path):
 
     write_run(tmp_path, "a", task="tiny-2ag", algo="ippo", seed=0, deliveries=3, team_return=3)
     assert fleet_figures(load_runs([tmp_path])[0], reps=10, bounds=False) == []
+
+
+@pytest.mark.learning
+def test_the_scale_study_runs_exports_and_reports_both_figures_at_a_tiny_budget(tmp_path):
+    """warehouse-marl-study scale end to end on two rungs, one seed, 0.1 % of the budgets, small batches:
+    the runs go outside the working directory (WAREHOUSE_MARL_STUDIES), export takes them, and the
+    report draws both scale figures."""
+    import os
+    import subprocess
+    import sys
+
+    pytest.importorskip("rliable")
+    from warehouse_marl.reporting.cli import make_report
+    from warehouse_marl.studies import export_study
+
+    work, studies = tmp_path / "work", tmp_path / "studies"
+    work.mkdir()
+    arguments = ["study.seeds=1", "study.budget_scale=0.001", "train.eval_episodes=2", "threads=1", "algo.num_envs=8",
+                 "algo.frames_per_batch=400", "study.sections.ladder.experiment=[random,planner,ippo]",
+                 "study.sections.ladder.env=[tiny_2ag,small_4ag]", "study.sections.value_decomposition.experiment=[qmix]",
+                 "study.sections.value_decomposition.env=[tiny_2ag]", "~study.sections.communication",
+                 "~study.sections.continuous"]
+    env = {**os.environ, "WAREHOUSE_MARL_STUDIES": str(studies), "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    result = subprocess.run([sys.executable, "-m", "warehouse_marl.studies", "scale", *arguments], cwd=work,
+                            capture_output=True, text=True, timeout=1200, env=env)
+    assert result.returncode == 0, result.stderr[-3000:]
+    sweep = studies / "scale" / "rung_budgets_x0.001"
+    runs = sorted(str(path.parent.relative_to(sweep)) for path in sweep.rglob("metrics.csv"))
+    assert runs == ["ippo/small_4ag/seed_0", "ippo/tiny_2ag/seed_0", "planner/small_4ag/seed_0",
+                    "planner/tiny_2ag/seed_0", "qmix/tiny_2ag/seed_0", "random/small_4ag/seed_0",
+                    "random/tiny_2ag/seed_0"]
+    config = OmegaConf.load(sweep / "qmix" / "tiny_2ag" / "seed_0" / "config.yaml")
+    assert config.run_dir == "." and config.study.section == "value_decomposition" and config.env.state == "concat"
+    export_study(sweep, tmp_path / "results" / "scale")
+    report = make_report([tmp_path / "results" / "scale"], tmp_path / "results" / "scale" / "report", reps=100)
+    assert (report.parent / "fleet_throughput_500steps.png").is_file()
+    assert (report.parent / "fleet_compute_500steps.png").is_file()
+    with open(report.parent / "fleet.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert {row["variant"] for row in rows} == {"random+mask", "planner+mask", "ippo+mask", "qmix+mask"}
+    assert all(float(row["ms_per_step"]) > 0 for row in rows)

@@ -17,6 +17,12 @@ interrupted one resumes from ``checkpoints/last.pt`` (``resume=auto``:
 :mod:`warehouse_marl.training.resume`), and nothing is overwritten. ``export`` copies the small,
 machine-independent files of a study's finished runs (``--all``: every run) into ``results/``
 (:mod:`warehouse_marl.reporting.export`).
+
+A study whose YAML lists ``study.sections`` (``conf/study/scale.yaml``) is the union of several grids:
+each section names its experiments, envs and extra overrides, and this command runs the training app
+once per section (one Hydra multirun each, one after another, into the study's one directory), so a
+method runs only on the envs its section lists. ``study.sections.NAME.env=[...]`` narrows a section,
+``~study.sections.NAME`` leaves it out.
 """
 
 from __future__ import annotations
@@ -48,6 +54,16 @@ def study_names() -> list[str]:
     except (ModuleNotFoundError, FileNotFoundError):
         names = [path.name for path in STUDY_DIR.glob("*.yaml")]
     return sorted(name[:-5] for name in names if name.endswith(".yaml"))
+
+
+def study_file_text(name: str) -> str:
+    """The text of ``conf/study/<name>.yaml`` (installed as ``warehouse_marl.conf.study``)."""
+    from importlib import resources
+
+    try:
+        return (resources.files("warehouse_marl.conf") / "study" / f"{name}.yaml").read_text()
+    except (ModuleNotFoundError, FileNotFoundError):
+        return (STUDY_DIR / f"{name}.yaml").read_text()
 
 
 USAGE = ("usage: warehouse-marl-study NAME [OVERRIDE ...] | export SWEEP_DIR OUT [--all] | list\n"
@@ -92,16 +108,21 @@ def study_sections(name: str, overrides: Sequence[str]) -> dict[str, dict[str, l
     of the grid itself (``hydra.sweeper.params.experiment`` / ``env``: set ``study.sections.NAME.env=[...]``).
     """
     from hydra import compose, initialize_config_module
+    from hydra.errors import HydraException
     from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
 
     from warehouse_marl.training.config import register_schemas
 
+    if not OmegaConf.select(OmegaConf.create(study_file_text(name)), "study.sections", default=None):
+        return {}  # one grid: the training app composes (and checks) it
     register_schemas()
-    with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
-        config = compose(config_name="config", overrides=[f"study={name}", "run_dir=unused", *overrides])
+    try:
+        with initialize_config_module(config_module="warehouse_marl.conf", version_base="1.3"):
+            config = compose(config_name="config", overrides=[f"study={name}", "run_dir=unused", *overrides])
+    except (HydraException, OmegaConfBaseException, ValueError) as error:
+        raise SystemExit(f"warehouse-marl-study: study {name!r} with {list(overrides)}: {error}") from None
     sections = OmegaConf.to_container(config.study, resolve=False).get("sections") or {}
-    if not sections:
-        return {}
     grid = [a for a in overrides if a.split("=")[0].lstrip("+~") in GRID_KEYS]
     if grid:
         raise SystemExit(f"warehouse-marl-study: {grid[0]!r}: study {name!r} sweeps its sections "

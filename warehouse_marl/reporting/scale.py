@@ -1,6 +1,7 @@
 """The scale figures of a report: throughput and compute per step against the number of robots.
 
-For RWARE runs at one episode length that cover at least two fleet sizes (the scale study's ladder,
+For RWARE runs on the scale ladder's tasks (tiny-2ag, small-4ag, medium-6ag, scale-8ag ... scale-128ag:
+one task per fleet size) at one episode length that cover at least two fleet sizes (the scale study,
 ``conf/study/scale.yaml``), per algorithm variant and fleet size:
 
 - **deliveries per robot-step**: a run's deliveries per episode in its final greedy evaluation
@@ -119,8 +120,11 @@ def step_time(rows: list[dict[str, float]]) -> float | None:
 
 
 def fleet_run(run: Run) -> FleetRun | None:
-    """The run's fleet size, throughput and step time; None for a run outside RWARE or of unknown length."""
-    if run.env_family != "rware" or not run.episode_length:
+    """The run's fleet size, throughput and step time; None for a run outside RWARE's ladder
+    (``envs.rware.tasks.LADDER_TASKS``: one task per fleet size) or of unknown episode length."""
+    from warehouse_marl.envs.rware.tasks import LADDER_TASKS
+
+    if run.env_family != "rware" or run.env_task not in LADDER_TASKS or not run.episode_length:
         return None
     config = _rware_config(run)
     rows = read_metrics_rows(run.path / "metrics.csv")
