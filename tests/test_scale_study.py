@@ -46,7 +46,7 @@ def test_the_grid_is_the_ladder_times_the_methods_with_value_decomposition_up_to
     # what the cells are: VDN / QMIX MLP agents on the concatenated observations, message bits, TarMAC, the mask
     section_of = {(e, v): (name, s["overrides"]) for name, s in sections.items() for e in s["experiment"] for v in s["env"]}
     for cell in [("qmix", "scale_16ag"), ("ippo_msg_bits", "scale_32ag"), ("ippo_tarmac", "scale_16ag"),
-                 ("qmix_gru", "continuous_large_16")]:
+                 ("qmix_gru", "continuous_large_16"), ("mappo", "scale_128ag")]:
         config = settings(f"experiment={cell[0]}", f"env={cell[1]}", *section_of[cell][1])
         assert config.env.action_mask and config.resume == "auto" and config.study.seeds >= 3
         assert config.train.eval_interval * 10 == config.train.total_frames or config.algo.name in ("random", "planner")
@@ -58,6 +58,8 @@ def test_the_grid_is_the_ladder_times_the_methods_with_value_decomposition_up_to
             assert (config.env.overrides.msg_bits or 0) == (1 if cell[0] == "ippo_msg_bits" else 0)
         assert (config.model.comm == "tarmac") == (cell[0] == "ippo_tarmac")
         assert config.model.agent_id
+        if config.algo.name in ("ippo", "mappo") and config.env.family == "rware":  # 64 warehouses from 32 robots
+            assert config.algo.num_envs == (64 if robots[cell[1]] >= 32 else 512)
 
 
 def test_every_learner_of_a_rung_trains_the_rungs_budget_and_the_references_their_own():
@@ -89,10 +91,11 @@ def test_the_budget_resolver_by_hand():
 
 
 def test_the_study_runs_one_multirun_per_section_and_refuses_an_override_of_the_grid():
-    sections = study_sections("scale", ["study.seeds=1", "study.sections.ladder.env=[tiny_2ag,scale_8ag]",
+    sections = study_sections("scale", ["study.seeds=1", "study.sections.ppo.env=[tiny_2ag,scale_8ag]",
                                         "~study.sections.continuous"])
-    assert list(sections) == ["ladder", "value_decomposition", "communication"]
-    assert sections["ladder"]["env"] == ["tiny_2ag", "scale_8ag"]
+    assert list(sections) == ["references", "ppo", "ppo_large", "value_decomposition", "communication",
+                              "communication_large"]
+    assert sections["ppo"]["env"] == ["tiny_2ag", "scale_8ag"]
     command = section_command(study_command("scale", ["study.seeds=1"]), "value_decomposition",
                               sections["value_decomposition"])
     assert command[1:] == ["-m", "warehouse_marl.train", "study=scale", "hydra.sweeper.params.experiment='vdn,qmix'",
@@ -100,10 +103,10 @@ def test_the_study_runs_one_multirun_per_section_and_refuses_an_override_of_the_
                            "env.state=concat", "study.section=value_decomposition", "study.seeds=1"]
     with pytest.raises(SystemExit, match="study.sections.NAME.env"):
         main(["scale", "hydra.sweeper.params.env=scale_64ag"])
-    with pytest.raises(SystemExit, match=r"study.sections.ladder.envs is not a section key"):
-        study_sections("scale", ["+study.sections.ladder.envs=[tiny_2ag]"])
-    with pytest.raises(SystemExit, match="study.sections.ladder.experiment is empty"):
-        study_sections("scale", ["study.sections.ladder.experiment=[]"])
+    with pytest.raises(SystemExit, match=r"study.sections.ppo.envs is not a section key"):
+        study_sections("scale", ["+study.sections.ppo.envs=[tiny_2ag]"])
+    with pytest.raises(SystemExit, match="study.sections.ppo.experiment is empty"):
+        study_sections("scale", ["study.sections.ppo.experiment=[]"])
     assert study_sections("paper", []) == {}  # a study of one grid is one multirun, as before
 
 
@@ -224,10 +227,11 @@ def test_the_scale_study_runs_exports_and_reports_both_figures_at_a_tiny_budget(
     work, studies = tmp_path / "work", tmp_path / "studies"
     work.mkdir()
     arguments = ["study.seeds=1", "study.budget_scale=0.001", "train.eval_episodes=2", "threads=1", "algo.num_envs=8",
-                 "algo.frames_per_batch=400", "study.sections.ladder.experiment=[random,planner,ippo]",
-                 "study.sections.ladder.env=[tiny_2ag,small_4ag]", "study.sections.value_decomposition.experiment=[qmix]",
-                 "study.sections.value_decomposition.env=[tiny_2ag]", "~study.sections.communication",
-                 "~study.sections.continuous"]
+                 "algo.frames_per_batch=400", "study.sections.references.env=[tiny_2ag,small_4ag]",
+                 "study.sections.ppo.experiment=[ippo]", "study.sections.ppo.env=[tiny_2ag,small_4ag]",
+                 "study.sections.value_decomposition.experiment=[qmix]", "study.sections.value_decomposition.env=[tiny_2ag]",
+                 *(f"~study.sections.{name}" for name in ("ppo_large", "communication", "communication_large",
+                                                          "continuous"))]
     env = {**os.environ, "WAREHOUSE_MARL_STUDIES": str(studies), "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
     result = subprocess.run([sys.executable, "-m", "warehouse_marl.studies", "scale", *arguments], cwd=work,
                             capture_output=True, text=True, timeout=1200, env=env)

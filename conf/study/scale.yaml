@@ -8,7 +8,7 @@
 #   WAREHOUSE_MARL_STUDIES=/data/studies warehouse-marl-study scale   # the runs outside the checkout
 #   warehouse-marl-study scale study.budget_scale=0.01 study.seeds=1   # the whole grid at 1 % of the budgets
 #   warehouse-marl-study scale '~study.sections.continuous'         # leave a section out
-#   warehouse-marl-study scale 'study.sections.ladder.env=[tiny_2ag,scale_8ag]'   # fewer rungs in a section
+#   warehouse-marl-study scale 'study.sections.ppo.env=[tiny_2ag,scale_8ag]'   # fewer rungs in a section
 #   warehouse-marl-study export studies/scale/rung_budgets results/scale
 #   warehouse-marl-report results/scale --out results/scale/report
 #
@@ -20,8 +20,8 @@ study:
   seeds: 3
   protocol: null  # each env's own episode length: 500 steps on RWARE's rungs, 200 in the continuous warehouse
   # Frames per learning run, by rung (env name): one budget per rung for every learner, chosen so that
-  # its slowest learner's run takes <= 60 min on one core (benchmarks/scale_budgets.py measured frames per
-  # CPU-second; the table is in docs/studies.md). Multiples of 25,600 (IPPO's batch; QMIX's 640 divides it).
+  # its slowest learner's run takes <= 50 min of one core (benchmarks/scale_budgets.py measured frames per
+  # CPU-second; the table is in docs/studies.md). Multiples of 25,600 (IPPO's batch; every other batch divides it).
   budgets:
     tiny_2ag: 1_024_000
     small_4ag: 1_024_000
@@ -39,22 +39,37 @@ study:
     planner: 2_000
   budget_scale: 1.0  # a factor on every budget (rounded down to whole batches, at least one)
   sections:
-    ladder:
-      experiment: [random, planner, ippo, mappo]
+    references:  # learning nothing: random play (the floor) and the centralised planner (the reference)
+      experiment: [random, planner]
       env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag, scale_32ag, scale_64ag, scale_128ag]
-    # ---- ALLOCATION (issue 29, part 4): the lead adds the section below once env.task_allocation=true and
-    # conf/experiment/ippo_allocation.yaml / mappo_allocation.yaml are merged:
+    ppo:  # parameter-shared actors with agent ids; the algorithms' batches (512 warehouses x 50 steps)
+      experiment: [ippo, mappo]
+      env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
+    ppo_large:  # from 32 robots, 64 warehouses x 50 steps a batch: MAPPO peaks at 1.2 / 1.8 / 3.5 GB with 64, mostly the batch
+      experiment: [ippo, mappo]
+      env: [scale_32ag, scale_64ag, scale_128ag]
+      overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
+    # ---- ALLOCATION (issue 29, part 4): the lead adds these sections once env.task_allocation=true and
+    # conf/experiment/ippo_allocation.yaml / mappo_allocation.yaml are merged (the batches as ppo / ppo_large):
     # allocation:
     #   experiment: [ippo_allocation, mappo_allocation]
-    #   env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag, scale_32ag, scale_64ag, scale_128ag]
+    #   env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
+    # allocation_large:
+    #   experiment: [ippo_allocation, mappo_allocation]
+    #   env: [scale_32ag, scale_64ag, scale_128ag]
+    #   overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
     # ---- end ALLOCATION
     value_decomposition:  # MLP agents on the concatenated observations; never above 16 robots (issue 29, part 3)
       experiment: [vdn, qmix]
       env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
       overrides: [env.state=concat]
-    communication:  # issue 30, part 4: IPPO with learned messages and with one RWARE message bit, beside ladder's ippo
+    communication:  # issue 30, part 4: IPPO with learned messages and with one RWARE message bit, beside ppo's ippo
       experiment: [ippo_tarmac, ippo_msg_bits]
-      env: [scale_16ag, scale_32ag]
+      env: [scale_16ag]
+    communication_large:  # the same at 32 robots, with ppo_large's batches (its ippo's)
+      experiment: [ippo_tarmac, ippo_msg_bits]
+      env: [scale_32ag]
+      overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
     continuous:  # the continuous warehouse at 16 robots (each algorithm's tuned settings, conf/tuning/)
       experiment: [random, ippo, qmix_gru]
       env: [continuous_large_16]

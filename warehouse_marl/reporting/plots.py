@@ -93,8 +93,12 @@ def plot_fleet_compute(figure: FleetFigure, png: Path) -> Path | None:
             drawn = True
     if not drawn:
         return None
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
     _fleet_axes(ax, sorted({p.robots for p in figure.points}))
     ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(ScalarFormatter())  # 0.1, 1, 10 rather than 10^-1 ...
+    ax.yaxis.set_minor_formatter(NullFormatter())
     ax.set_ylabel("ms per env-step (planning / policy inference)")
     ax.set_title(f"Compute per step against fleet size, RWARE, {figure.episode_length}-step episodes", fontsize=10)
     ax.legend(fontsize=8)
