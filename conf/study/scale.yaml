@@ -23,14 +23,14 @@ study:
   # its slowest learner's run takes <= 50 min of one core (benchmarks/scale_budgets.py measured frames per
   # CPU-second; the table is in docs/studies.md). Multiples of 25,600 (IPPO's batch; every other batch divides it).
   budgets:
-    tiny_2ag: 1_024_000
-    small_4ag: 1_024_000
-    medium_6ag: 1_024_000
-    scale_8ag: 1_024_000
-    scale_16ag: 512_000
-    scale_32ag: 256_000
-    scale_64ag: 128_000
-    scale_128ag: 51_200
+    tiny_2ag: 14_003_200     # QMIX 4,708 frames per CPU-second: 50 min
+    small_4ag: 9_984_000     # QMIX 3,345
+    medium_6ag: 7_808_000    # QMIX 2,618
+    scale_8ag: 5_913_600     # QMIX 1,989
+    scale_16ag: 2_867_200    # QMIX 965
+    scale_32ag: 2_252_800    # MAPPO 773 (64-warehouse batches)
+    scale_64ag: 896_000      # MAPPO 316
+    scale_128ag: 358_400     # MAPPO 131
     continuous_large_16: 512_000
   # Methods that learn nothing, by algo.name: one 500-step episode of collection in each of their
   # warehouses (random 64, the planner 4), whatever the rung; their figure is the final greedy evaluation.
