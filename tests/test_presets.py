@@ -18,6 +18,7 @@ from omegaconf import OmegaConf
 
 from warehouse_marl.reporting.runs import recorded_experiment
 from warehouse_marl.training import TrainConfig, register_schemas, to_settings
+from warehouse_marl.training.settings import StudySettings
 
 register_schemas()
 
@@ -130,7 +131,10 @@ def schema_defaults(env_schema: type, algo_schema: type) -> dict:
     config = OmegaConf.to_container(OmegaConf.structured(TrainConfig))
     config["env"] = OmegaConf.to_container(OmegaConf.structured(env_schema))
     config["algo"] = OmegaConf.to_container(OmegaConf.structured(algo_schema))
-    return flat(config)
+    defaults = flat(config)  # study: None (a run outside a study); a study run's study.* keys from StudySettings
+    defaults.update({f"study.{key}": value
+                     for key, value in flat(OmegaConf.to_container(OmegaConf.structured(StudySettings))).items()})
+    return defaults
 
 
 # ---------------------------------------------------------------------------------------------- homes of a key
