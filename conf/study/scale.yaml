@@ -31,7 +31,7 @@ study:
     scale_32ag: 2_252_800    # MAPPO 773 (64-warehouse batches)
     scale_64ag: 896_000      # MAPPO 316
     scale_128ag: 358_400     # MAPPO 131
-    continuous_large_16: 998_400  # the continuous study's 1M steps (QMIX+GRU 3,826 frames per CPU-second: 5 min)
+    continuous_large_16: 4_249_600  # IPPO 1,433 (QMIX+GRU 3,826)
   # Methods that learn nothing, by algo.name: one 500-step episode of collection in each of their
   # warehouses (random 64, the planner 4), whatever the rung; their figure is the final greedy evaluation.
   fixed_budgets:
