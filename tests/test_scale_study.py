@@ -35,7 +35,8 @@ def test_the_grid_is_the_ladder_times_the_methods_with_value_decomposition_up_to
     sections = study_sections("scale", [])
     cells = grid(sections)
     for env in LADDER:
-        assert {"random", "planner", "ippo", "mappo"} <= {e for e, v in cells if v == env}, env
+        assert {"random", "planner", "ippo", "mappo", "ippo_allocation", "mappo_allocation"} <= {
+            e for e, v in cells if v == env}, env
     robots = {env: make_config(OmegaConf.load(CONF / "env" / f"{env}.yaml").task).n_agents for env in LADDER}
     assert [robots[env] for env in LADDER] == [2, 4, 6, 8, 16, 32, 64, 128]
     decomposition = {env for experiment, env in cells if experiment in ("vdn", "qmix")}
@@ -46,7 +47,8 @@ def test_the_grid_is_the_ladder_times_the_methods_with_value_decomposition_up_to
     # what the cells are: VDN / QMIX MLP agents on the concatenated observations, message bits, TarMAC, the mask
     section_of = {(e, v): (name, s["overrides"]) for name, s in sections.items() for e in s["experiment"] for v in s["env"]}
     for cell in [("qmix", "scale_16ag"), ("ippo_msg_bits", "scale_32ag"), ("ippo_tarmac", "scale_16ag"),
-                 ("qmix_gru", "continuous_large_16"), ("mappo", "scale_128ag")]:
+                 ("qmix_gru", "continuous_large_16"), ("mappo", "scale_128ag"), ("ippo_allocation", "scale_64ag"),
+                 ("mappo_allocation", "tiny_2ag")]:
         config = settings(f"experiment={cell[0]}", f"env={cell[1]}", *section_of[cell][1])
         assert config.env.action_mask and config.resume == "auto" and config.study.seeds >= 3
         assert config.train.eval_interval * 10 == config.train.total_frames or config.algo.name in ("random", "planner")
@@ -58,6 +60,7 @@ def test_the_grid_is_the_ladder_times_the_methods_with_value_decomposition_up_to
             assert (config.env.overrides.msg_bits or 0) == (1 if cell[0] == "ippo_msg_bits" else 0)
         assert (config.model.comm == "tarmac") == (cell[0] == "ippo_tarmac")
         assert config.model.agent_id
+        assert config.env.family != "rware" or config.env.task_allocation == cell[0].endswith("_allocation")
         if config.algo.name in ("ippo", "mappo") and config.env.family == "rware":  # 64 warehouses from 32 robots
             assert config.algo.num_envs == (64 if robots[cell[1]] >= 32 else 512)
 
@@ -93,8 +96,8 @@ def test_the_budget_resolver_by_hand():
 def test_the_study_runs_one_multirun_per_section_and_refuses_an_override_of_the_grid():
     sections = study_sections("scale", ["study.seeds=1", "study.sections.ppo.env=[tiny_2ag,scale_8ag]",
                                         "~study.sections.continuous"])
-    assert list(sections) == ["references", "ppo", "ppo_large", "value_decomposition", "communication",
-                              "communication_large"]
+    assert list(sections) == ["references", "ppo", "ppo_large", "allocation", "allocation_large",
+                              "value_decomposition", "communication", "communication_large"]
     assert sections["ppo"]["env"] == ["tiny_2ag", "scale_8ag"]
     command = section_command(study_command("scale", ["study.seeds=1"]), "value_decomposition",
                               sections["value_decomposition"])

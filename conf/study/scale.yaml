@@ -1,5 +1,6 @@
 # @package _global_
-# The scale study (issue 29): RWARE's ladder from 2 to 128 robots x {random, planner, ippo, mappo, vdn, qmix},
+# The scale study (issue 29): RWARE's ladder from 2 to 128 robots x {random, planner, ippo, mappo, ippo and
+# mappo over the task allocation, vdn, qmix},
 # the communication cells of issue 30 at 16 and 32 robots, and the continuous warehouse at 16 robots;
 # study.seeds seeds each, greedy evaluation, 500-step RWARE episodes (200 in the continuous warehouse),
 # the action mask on. docs/studies.md ("The scale study") has the budget table and how it was measured.
@@ -49,16 +50,13 @@ study:
       experiment: [ippo, mappo]
       env: [scale_32ag, scale_64ag, scale_128ag]
       overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
-    # ---- ALLOCATION (issue 29, part 4): the lead adds these sections once env.task_allocation=true and
-    # conf/experiment/ippo_allocation.yaml / mappo_allocation.yaml are merged (the batches as ppo / ppo_large):
-    # allocation:
-    #   experiment: [ippo_allocation, mappo_allocation]
-    #   env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
-    # allocation_large:
-    #   experiment: [ippo_allocation, mappo_allocation]
-    #   env: [scale_32ag, scale_64ag, scale_128ag]
-    #   overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
-    # ---- end ALLOCATION
+    allocation:  # issue 29, part 4: the central task allocation (env.task_allocation=true) under IPPO / MAPPO
+      experiment: [ippo_allocation, mappo_allocation]
+      env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
+    allocation_large:  # the same from 32 robots, with ppo_large's batches
+      experiment: [ippo_allocation, mappo_allocation]
+      env: [scale_32ag, scale_64ag, scale_128ag]
+      overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
     value_decomposition:  # MLP agents on the concatenated observations; never above 16 robots (issue 29, part 3)
       experiment: [vdn, qmix]
       env: [tiny_2ag, small_4ag, medium_6ag, scale_8ag, scale_16ag]
