@@ -32,10 +32,10 @@ from warehouse_marl.envs.rware.tasks import LADDER_TASKS, task_parameters
 from warehouse_marl.envs.rware.types import N_ACTIONS
 
 
-def measure(task: str, num_envs: int, compiled: bool, budget_s: float, min_steps: int) -> dict:
+def measure(task: str, num_envs: int, compiled: bool, budget_s: float, min_steps: int, state: bool = True) -> dict:
     """One measurement in this process: ``env_steps_per_s``, ``agent_steps_per_s`` (wall clock),
     ``cpu_agent_steps_per_s`` (per second of CPU time), ``peak_mib``."""
-    env = RwareEnv(task, num_envs=num_envs, seed=0, compile_dynamics=compiled)
+    env = RwareEnv(task, num_envs=num_envs, seed=0, compile_dynamics=compiled, include_state=state)
     timing = time_random_steps(env, N_ACTIONS, warmup=5, keep_going=lambda steps, elapsed: steps < 10 or (
         steps < min_steps and elapsed < budget_s))
     peak_kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
@@ -50,26 +50,33 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=6.0, help="seconds of timed steps per measurement")
     parser.add_argument("--min-steps", type=int, default=200)
     parser.add_argument("--threads", type=int, default=1, help="torch threads per measurement")
+    parser.add_argument("--modes", nargs="*", choices=("eager", "compiled"), default=["eager", "compiled"],
+                        help="which step to measure (compiling the 128-robot step takes minutes)")
+    parser.add_argument("--no-state", action="store_true",
+                        help="without the global \"state\" (as IPPO runs it; MAPPO, QMIX and the planner read it)")
     parser.add_argument("--one", nargs=3, metavar=("TASK", "NUM_ENVS", "MODE"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     if args.one:
         task, num_envs, mode = args.one
-        print(json.dumps(measure(task, int(num_envs), mode == "compiled", args.budget, args.min_steps)))
+        print(json.dumps(measure(task, int(num_envs), mode == "compiled", args.budget, args.min_steps,
+                                 state=not args.no_state)))
         return
     try:
         cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
     except (OSError, StopIteration):
         cpu = platform.processor() or platform.machine()
     print(f"machine: {cpu}; {args.threads} torch thread(s); batch of ~{args.agents} agents per step; load average "
-          f"{open('/proc/loadavg').read().split()[:3] if sys.platform == 'linux' else '?'}", flush=True)
+          f"{open('/proc/loadavg').read().split()[:3] if sys.platform == 'linux' else '?'}; global state "
+          f"{'off' if args.no_state else 'on'}", flush=True)
     rows = []
     for task in args.tasks:
         n = task_parameters(task)["n_agents"]
         num_envs = max(1, args.agents // n)
-        for mode in ("eager", "compiled"):
+        for mode in args.modes:
             out = subprocess.run([sys.executable, __file__, "--one", task, str(num_envs), mode, "--budget",
-                                  str(args.budget), "--min-steps", str(args.min_steps), "--threads", str(args.threads)],
+                                  str(args.budget), "--min-steps", str(args.min_steps), "--threads", str(args.threads),
+                                  *(["--no-state"] if args.no_state else [])],
                                  capture_output=True, text=True, check=True,
                                  env={**os.environ, "OMP_NUM_THREADS": str(args.threads)})
             result = json.loads(out.stdout.strip().splitlines()[-1])

@@ -3,24 +3,27 @@
 A step follows the reference's order: requested moves and turns, load-aware cancellation,
 collision resolution (:mod:`~warehouse_marl.envs.rware.movement`), pick-ups and drops, deliveries goal
 by goal (each replacing its request with a uniform draw from the unrequested shelves), then the
-step and inactivity counters. It is split in three phases so that the two pure ones can be
-compiled while the grid caches are updated in place in between (in-place scatters into graph
-inputs are slower under ``torch.compile`` than in eager mode):
+step and inactivity counters. It is split in three phases; ``RwareEnv(compile_dynamics=True)``
+compiles the first (and the observation), while the grid caches are updated in place in between
+(in-place scatters into graph inputs are slower under ``torch.compile`` than in eager mode):
 
 * :func:`plan_moves` (pure): who moves, turns, picks up and drops;
 * :func:`apply_moves` (in place): move agents and carried shelves in the grid caches;
-* :func:`settle` (pure): deliveries, request replacement, rewards, counters and limits.
+* :func:`settle` (pure, eager): deliveries, request replacement, rewards, counters and limits. The
+  deliveries of all goals are resolved together in rounds, one per delivery in the env that
+  delivers most this step (:func:`deliver`), so their number depends on the data.
 
 Randomness enters only as the ``replacement_draw`` argument of :func:`settle`.
 
 At small batches, eagerly on the CPU, the phases skip work that cannot change anything, after one
 cheap test each (:func:`~warehouse_marl.envs.rware.movement.eager_shortcuts`): the move planning
 when no agent steps FORWARD, the pick-ups and drops when none toggles, collision resolution when no
-agent asks to change cell, the grid writes when no agent moves, the goal-by-goal delivery loop when
-no requested shelf stands on a goal (most steps). At ``num_envs=1`` a step is a few hundred tensor
-ops of a few microseconds each, and these skip about half of them (``benchmarks/README.md``). The tests cost a device sync, so they are off on
-a GPU, off under ``torch.compile`` (whose graphs stay branch-free) and off above 64 envs (where
-they would almost never pass); the results are the same either way.
+agent asks to change cell, the grid writes when no agent moves. At ``num_envs=1`` a step is a few
+hundred tensor ops of a few microseconds each, and these skip about half of them
+(``benchmarks/README.md``). The tests cost a device sync, so they are off on a GPU, off under
+``torch.compile`` (whose graphs stay branch-free) and off above 64 envs (where they would almost
+never pass); the results are the same either way. (The deliveries test for a requested shelf on a
+goal at every batch size: it is the end of their rounds.)
 """
 
 from __future__ import annotations
@@ -185,39 +188,11 @@ def settle(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePl
         replacement_draw: ``[B, G]`` uniform floats in ``[0, 1)``; the ``k``-th delivery of the
             step (goals in order) uses column ``k`` to choose the shelf that replaces it, as the
             reference consumes one draw per delivery.
-    """
-    n, n_shelves = rules.n_agents, rules.n_shelves
-    agent_grid, shelf_grid = state.agent_grid, state.shelf_grid
-    reward, has_delivered = plan.drop_reward, state.has_delivered
-    # Deliveries, goal by goal: a later goal sees the queue as replaced by earlier ones. Work on
-    # the [B, R] queue only (R is small) and rebuild the [B, S + 1] mask once at the end.
-    queue, requested = state.request_queue, state.requested
-    batch = queue.shape[0]
-    deliveries = torch.zeros(batch, dtype=torch.int64, device=queue.device)
-    goals = geometry.goal_cell_list if rules.request_queue_size > 0 else ()
-    if goals and eager_shortcuts(queue) and not bool(
-            requested.gather(1, shelf_grid.index_select(1, geometry.goal_cells).long()).any()):
-        goals = ()  # no requested shelf on any goal: nothing to deliver, queue and mask stand
-    agent_index = torch.arange(n, device=queue.device)
-    for goal_cell in goals:
-        shelf = shelf_grid[:, goal_cell].long()
-        slot = queue == shelf[:, None]
-        delivered = slot.any(1)
-        uniform = replacement_draw.gather(1, deliveries[:, None])[:, 0]
-        replacement = _draw_unrequested(queue, uniform, n_shelves - rules.request_queue_size)
-        queue = torch.where(slot, replacement[:, None], queue)
-        deliveries = deliveries + delivered
-        at_goal = (agent_index == agent_grid[:, goal_cell, None]) & delivered[:, None]
-        if rules.reward_type == RewardType.GLOBAL:
-            reward = reward + delivered[:, None].float()
-        elif rules.reward_type == RewardType.INDIVIDUAL:
-            reward = reward + at_goal.float()
-        else:
-            reward = reward + 0.5 * at_goal.float()
-            has_delivered = has_delivered | at_goal
-    if goals:
-        requested = torch.zeros_like(requested).scatter_(1, queue, True)
 
+    The deliveries run in rounds (:func:`deliver`): their number depends on the data, so this phase
+    is not compiled (its tensors are ``[B, G]`` and ``[B, R]``, a few dozen small ops a step).
+    """
+    queue, requested, reward, has_delivered, deliveries = deliver(geometry, rules, state, plan, replacement_draw)
     step_count = state.step_count + 1
     inactive_steps = torch.where(deliveries > 0, 0, state.inactive_steps + 1)
     truncated = torch.zeros_like(deliveries, dtype=torch.bool)
@@ -230,6 +205,63 @@ def settle(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePl
     info = StepInfo(reward=reward, deliveries=deliveries, blocked_moves=plan.blocked_moves,
                     idle_agents=plan.idle_agents, chain_ties=plan.chain_ties, truncated=truncated)
     return new_state, info
+
+
+def deliver(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePlan, replacement_draw: torch.Tensor):
+    """The reference's delivery loop over the goals, vectorised over goals and envs.
+
+    The reference visits the goals in order; a goal delivers when the shelf standing on it is
+    requested *at that moment*, and each delivery replaces its request with a draw from the shelves
+    then unrequested, so a replacement may request a shelf standing on a later goal, which then
+    delivers too. Here each round finds, in every env at once, the first goal after the previous
+    delivery whose shelf is requested (a ``[B, G]`` test), draws its replacement and marks later goals
+    whose shelf the replacement requests. Rounds repeat while any env has such a goal: as many as
+    the most deliveries in one env this step (usually 0 or 1), not one per goal.
+
+    Returns:
+        ``(request_queue [B, R], requested [B, S + 1], reward [B, n], has_delivered [B, n],
+        deliveries [B])``.
+    """
+    n, n_shelves = rules.n_agents, rules.n_shelves
+    queue, requested = state.request_queue, state.requested
+    reward, has_delivered = plan.drop_reward, state.has_delivered
+    batch, n_goals = queue.shape[0], geometry.goal_cells.numel()
+    deliveries = torch.zeros(batch, dtype=torch.int64, device=queue.device)
+    if rules.request_queue_size == 0:
+        return queue, requested, reward, has_delivered, deliveries
+    goal_shelf = state.shelf_grid.index_select(1, geometry.goal_cells).long()  # [B, G], S where none
+    pending = requested.gather(1, goal_shelf)  # [B, G]: the shelf on the goal is requested now
+    if not bool(pending.any()):  # most steps: no requested shelf on any goal, queue and mask stand
+        return queue, requested, reward, has_delivered, deliveries
+    goal_index = torch.arange(n_goals, device=queue.device)
+    delivered = torch.zeros_like(pending)  # [B, G]
+    unvisited = torch.ones_like(pending)  # goals after the last delivery so far
+    n_candidates = n_shelves - rules.request_queue_size
+    while True:
+        pending = pending & unvisited
+        found = pending.any(1)  # [B]
+        if not bool(found.any()):
+            break
+        goal = torch.where(found, pending.to(torch.uint8).argmax(1), n_goals)  # first pending goal (G: none)
+        at_goal = goal_index == goal[:, None]
+        delivered = delivered | at_goal
+        unvisited = goal_index > goal[:, None]
+        shelf = goal_shelf.gather(1, goal.clamp(max=n_goals - 1)[:, None])  # [B, 1]
+        uniform = replacement_draw.gather(1, deliveries.clamp(max=n_goals - 1)[:, None])[:, 0]
+        replacement = _draw_unrequested(queue, uniform, n_candidates)[:, None]  # [B, 1]
+        queue = torch.where((queue == shelf) & found[:, None], replacement, queue)
+        pending = pending | ((goal_shelf == replacement) & found[:, None])
+        deliveries = deliveries + found
+    requested = torch.zeros_like(requested).scatter_(1, queue, True)
+    if rules.reward_type == RewardType.GLOBAL:
+        return queue, requested, reward + deliveries[:, None].float(), has_delivered, deliveries
+    # The delivering agent stands on its goal (a shelf reaches a goal only carried); none: slot n.
+    goal_agent = state.agent_grid.index_select(1, geometry.goal_cells).long()
+    paid = torch.zeros(batch, n + 1, dtype=torch.float32, device=queue.device)
+    paid = paid.scatter_add_(1, goal_agent, delivered.float())[:, :n]
+    if rules.reward_type == RewardType.INDIVIDUAL:
+        return queue, requested, reward + paid, has_delivered, deliveries
+    return queue, requested, reward + 0.5 * paid, has_delivered | (paid > 0), deliveries
 
 
 def step(geometry: Geometry, rules: Rules, state: WarehouseState, actions: torch.Tensor,
@@ -246,13 +278,13 @@ def step(geometry: Geometry, rules: Rules, state: WarehouseState, actions: torch
 def _draw_unrequested(queue: torch.Tensor, uniform: torch.Tensor, n_candidates: int) -> torch.Tensor:
     """The ``floor(u * n_candidates)``-th shelf (in index order) that is not in ``queue``, ``[B]``.
 
-    Walking the requested shelves in ascending order and stepping over each one at or below the
-    running answer costs ``O(R)`` instead of a scan over all ``S`` shelves.
+    With the requested shelves sorted, ``q_j - j`` is the number of unrequested shelves below
+    ``q_j``; the ``a``-th unrequested shelf is ``a`` plus the number of requested ones with
+    ``q_j - j <= a`` (one sort and one comparison over ``R``, not a scan over all ``S`` shelves).
     """
     answer = (uniform * n_candidates).long().clamp(max=n_candidates - 1)
-    for requested_shelf in queue.sort(1).values.unbind(1):
-        answer = answer + (requested_shelf <= answer).long()
-    return answer
+    below = queue.sort(1).values - torch.arange(queue.shape[1], device=queue.device)
+    return answer + (below <= answer[:, None]).sum(1)
 
 
 def grid_dtype(count: int) -> torch.dtype:

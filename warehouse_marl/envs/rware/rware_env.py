@@ -104,14 +104,13 @@ class RwareEnv(BatchedWarehouseEnv):
             config.normalised_coordinates, config.image_observation_layers, config.image_observation_directional,
         )
         self.replacement_draws: Callable[[], torch.Tensor] | None = None
-        self._plan, self._settle_and_observe = self._make_phases()
+        self._plan, self._observe_step = self._make_phases()
         if compile_dynamics:
             # Inner loops over n_agents (often 2) vectorise badly; the kernels are gather-bound.
             # Indices are valid by construction, so the per-gather bounds checks are dropped.
             options = {"cpp.simdlen": 1, "assert_indirect_indexing": False} if self.device.type == "cpu" else None
             self._plan = torch.compile(private_code(self._plan), dynamic=False, options=options)
-            self._settle_and_observe = torch.compile(private_code(self._settle_and_observe), dynamic=False,
-                                                     options=options)
+            self._observe_step = torch.compile(private_code(self._observe_step), dynamic=False, options=options)
         self._finish_setup(seed)
 
     @property
@@ -172,23 +171,22 @@ class RwareEnv(BatchedWarehouseEnv):
 
     # ------------------------------------------------------------------ dynamics
     def _make_phases(self) -> tuple[Callable, Callable]:
+        """The two phases that ``compile_dynamics`` compiles: the move planning and the observation.
+        The deliveries in between (:func:`~warehouse_marl.envs.rware.dynamics.settle`) stay eager: their
+        number of rounds depends on the data, and their tensors are ``[B, goals]`` and ``[B, requests]``."""
         geometry, rules = self.geometry, self.rules
-        observe = self._make_observe()
 
         def plan(state: WarehouseState, actions: torch.Tensor) -> dynamics.MovePlan:
             return dynamics.plan_moves(geometry, rules, state, actions)
 
-        def settle_and_observe(state: WarehouseState, plan: dynamics.MovePlan, draw: torch.Tensor):
-            state, info = dynamics.settle(geometry, rules, state, plan, draw)
-            return state, info, observe(state)
-
-        return plan, settle_and_observe
+        return plan, self._make_observe()
 
     def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor):
-        """One step: the pure planning phase, the in-place grid update, the pure settling phase."""
+        """One step: the pure planning phase, the in-place grid update, the settling phase, the observation."""
         plan = self._plan(state, actions)
         state = dynamics.apply_moves(self.geometry, self.rules, state, plan)
-        return self._settle_and_observe(state, plan, draw)
+        state, info = dynamics.settle(self.geometry, self.rules, state, plan, draw)
+        return state, info, self._observe_step(state)
 
     def _make_observation(self) -> Callable[[WarehouseState], Any]:
         observer, obs_type = self.observer, self.config.observation_type
