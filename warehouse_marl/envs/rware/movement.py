@@ -26,6 +26,13 @@ That functional graph is resolved with pointer doubling in ``ceil(log2 n)`` roun
 When no agent asks to change cell there is nothing to resolve: at small batches, eagerly on the
 CPU (:func:`eager_shortcuts`), that is tested first (one reduction) and the rounds are skipped (a
 common step at one env with few agents).
+
+Eagerly on the CPU the doubling stops after ``R`` rounds with ``2^R`` above the most agents moving
+into agents in any env (a bound on every chain's hops and every tail's length), which at 128 agents
+is typically 2-4 rounds instead of 7. Rounds beyond that change nothing: chain ends are fixed
+points, whose hops add zero; rotation nodes only keep rotating (their hops are never read, and the
+image of the last level is the rotation's nodes either way); the scatter-max and the ``chain_ok``
+walk reach no further agent. ``tests/test_rware_scale_step.py`` checks it against the full count.
 """
 
 from __future__ import annotations
@@ -81,6 +88,11 @@ def resolve_moves(agent_cell: torch.Tensor, target_cell: torch.Tensor, agent_gri
 
     # 1. Pointer doubling: hops to the chain's fixed point, and the doubling levels for later.
     rounds = doubling_rounds(n)
+    if rounds > 1 and agent_cell.device.type == "cpu" and not torch.compiler.is_compiling():
+        # Every hop of a chain (or of a tail into a rotation) is an agent moving into an agent, so
+        # the most such agents in one env bounds the hops: usually a few rounds, not log2(n). More
+        # rounds change nothing (see the module docstring); compiled graphs keep the static count.
+        rounds = min(rounds, doubling_rounds(int(into_agent.sum(1).max()) + 1))
     hops = into_agent.long()
     pointer = successor
     levels = [pointer]

@@ -74,6 +74,9 @@ class ObservationBuilder:
         self.cell_coordinates = xy / self.coordinate_scale if normalised_coordinates else xy
         self.cell_highway = geometry.highway.float()
         self.goal_layer = geometry.goal[geometry.map_cells].to(torch.uint8)
+        # Row-major position on the floor (0 .. H * W - 1) of each in-map cell, for the global state.
+        self.map_index = torch.zeros(geometry.n_cells + 1, dtype=torch.int64, device=device)
+        self.map_index[geometry.map_cells] = torch.arange(geometry.map_cells.numel(), device=device)
 
     @property
     def flat_size(self) -> int:
@@ -103,7 +106,9 @@ class ObservationBuilder:
         heading = _extend(state.agent_dir + 1, 0)
         agent_code = _gather_agents(heading, agents)
         shelf_code = torch.where(shelves < self.n_shelves, 1 + _gather_agents(state.requested, shelves).long(), 0)
-        cells = self.cell_table[agent_code * 3 + shelf_code]  # [B, n, K, 7]
+        code = agent_code * 3 + shelf_code
+        # (index_select, not cell_table[code]: ~2.7x faster eagerly for [128, 128, 9] codes)
+        cells = self.cell_table.index_select(0, code.view(-1)).view(*code.shape, 7)  # [B, n, K, 7]
         if self.msg_bits:
             message = _gather_agents(_extend(state.message, 0.0), agents)
             cells = torch.cat([cells[..., :5], message * (agents < n)[..., None], cells[..., 5:]], -1)
@@ -166,7 +171,34 @@ class ObservationBuilder:
     # ---------------------------------------------------------------- global views
     def global_state(self, state: WarehouseState) -> torch.Tensor:
         """``[B, 6, H, W]`` uint8 channels: shelves, requests, agents, agent_direction (heading
-        + 1, 0 where no agent), agent_load, goals."""
+        + 1, 0 where no agent), agent_load, goals.
+
+        Only the shelves channel reads every cell; requests, agents, heading and load are written at
+        the ``R`` requested shelves' and the ``n`` agents' cells into zeros (scatters of ``O(R + n)``
+        per env instead of a per-cell gather through the agent and shelf tables, which cost ~3x as much
+        eagerly at 128 robots on a 6,500-cell floor). Under ``torch.compile`` the per-cell gather stays:
+        it compiles to one fused loop, which measured faster there than the scatters (6.3 vs 9.1 ms at
+        128 robots x 128 envs, one thread, loaded VM).
+        """
+        if torch.compiler.is_compiling():
+            return self._global_state_by_cells(state)
+        geometry = self.geometry
+        batch, floor = state.agent_cell.shape[0], geometry.height * geometry.width
+        byte = torch.uint8
+        channels = torch.empty(batch, 6, floor, dtype=byte, device=state.agent_cell.device)
+        torch.lt(state.shelf_grid.index_select(1, geometry.map_cells), self.n_shelves, out=channels[:, 0])
+        channels[:, 1:5].zero_()
+        requested_at = self.map_index[state.shelf_cell.gather(1, state.request_queue)]  # [B, R]
+        channels[:, 1].scatter_(1, requested_at, 1)
+        agent_at = self.map_index[state.agent_cell]  # [B, n]
+        channels[:, 2].scatter_(1, agent_at, 1)
+        channels[:, 3].scatter_(1, agent_at, (state.agent_dir + 1).to(byte))
+        channels[:, 4].scatter_(1, agent_at, (state.carried_shelf < self.n_shelves).to(byte))
+        channels[:, 5] = self.goal_layer
+        return channels.view(-1, 6, geometry.height, geometry.width)
+
+    def _global_state_by_cells(self, state: WarehouseState) -> torch.Tensor:
+        """:meth:`global_state` as a gather per floor cell (what a compiled graph fuses best)."""
         cells = self.geometry.map_cells
         agents = state.agent_grid.index_select(1, cells).long()
         shelves = state.shelf_grid.index_select(1, cells).long()
@@ -177,16 +209,10 @@ class ObservationBuilder:
             (agents < self.n_agents).to(byte),
             _gather_agents(_extend(state.agent_dir.to(byte) + 1, 0), agents),
             _gather_agents(_extend(state.carried_shelf < self.n_shelves, False), agents).to(byte),
-            self._goal_channel(agents),
+            # (a broadcast rather than an expand keeps this one fused kernel under torch.compile)
+            (self.geometry.goal[self.geometry.map_cells] & (agents >= 0)).to(byte),
         ], dim=1)
         return channels.view(-1, 6, self.geometry.height, self.geometry.width)
-
-    def _goal_channel(self, agents: torch.Tensor) -> torch.Tensor:
-        """``[B, H * W]`` uint8 goal mask, shaped like ``agents`` (the global state's last channel)."""
-        if torch.compiler.is_compiling():
-            # (a broadcast rather than an expand keeps this one fused kernel under torch.compile)
-            return (self.geometry.goal[self.geometry.map_cells] & (agents >= 0)).to(torch.uint8)
-        return self.goal_layer.expand_as(agents)  # eagerly: one view of a constant
 
     def action_mask(self, state: WarehouseState) -> torch.Tensor:
         """``[B, n, 5]`` bool: False for actions that certainly do nothing (a forward move off the
