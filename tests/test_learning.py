@@ -75,7 +75,8 @@ def _metrics_without_timing(run_dir, seed: int) -> list[dict[str, str]]:
     make_trainer("qmix", LEARNING["qmix"][0] + ["threads=1"], 3200, run_dir, seed=seed).run()
     with open(run_dir / "metrics.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    return [{k: v for k, v in row.items() if "fps" not in k and "wall_time" not in k} for row in rows]
+    timings = ("fps", "wall_time", "ms_per_step")  # clock readings: the only columns a seed does not fix
+    return [{k: v for k, v in row.items() if not any(t in k for t in timings)} for row in rows]
 
 
 def test_same_seed_gives_identical_metrics(tmp_path):
