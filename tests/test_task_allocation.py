@@ -287,7 +287,9 @@ LEARNED_DELIVERIES = 1.0  # greedy deliveries per 100-step episode
 
 
 @pytest.mark.learning
-@pytest.mark.parametrize("seed", [0, 1, 2])
+# One seed keeps the learning tier within CI's budget (each seed is two 300k-frame runs); the 3-seed
+# figures (1.91 / 2.38 / 2.59 over the allocation, 0.00 flat) come from benchmarks/allocation_learning.py.
+@pytest.mark.parametrize("seed", [0])
 def test_ippo_with_the_allocation_delivers_where_flat_ippo_does_not(seed, tmp_path):
     allocated = allocation_learning.train("ippo_allocation", seed, LEARNING_FRAMES, tmp_path / "allocation")
     flat = allocation_learning.train("ippo", seed, LEARNING_FRAMES, tmp_path / "flat")
