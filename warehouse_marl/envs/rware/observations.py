@@ -236,4 +236,9 @@ class FlatStateObservationBuilder(ObservationBuilder):
     (channel-major: ``state.view(B, 6, H, W)`` gives the grid back): RWARE's ``state_format="flat"``."""
 
     def global_state(self, state: WarehouseState) -> torch.Tensor:
-        return super().global_state(state).flatten(1).to(torch.float32)
+        return self.flatten_grid(super().global_state(state))
+
+    @staticmethod
+    def flatten_grid(grid: torch.Tensor) -> torch.Tensor:
+        """``[B, 6, H, W]`` uint8 -> ``[B, 6HW]`` float32 (what any grid state becomes under ``"flat"``)."""
+        return grid.flatten(1).to(torch.float32)

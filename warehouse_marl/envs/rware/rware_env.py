@@ -208,7 +208,7 @@ class RwareEnv(BatchedWarehouseEnv):
         (``observe``, e.g. the adapters' one without the global state, else the env's own)."""
         if self._one_env_step is not None:
             state, info = self._one_env_step(state, actions, draw)
-            return state, info, (observe or self._observe)(state)
+            return state, info, (observe or self._observe_step)(state)
         plan = self._plan(state, actions)
         state = dynamics.apply_moves(self.geometry, self.rules, state, plan)
         state, info = dynamics.settle(self.geometry, self.rules, state, plan, draw)
@@ -229,7 +229,7 @@ class RwareEnv(BatchedWarehouseEnv):
             return self.observer.global_state
         grid = OneEnvGlobalState(self.observer)
         if self.state_format == StateFormat.flat:
-            return lambda state: grid(state).flatten(1).to(torch.float32)
+            return lambda state: FlatStateObservationBuilder.flatten_grid(grid(state))
         return grid
 
     def _initial_state(self, batch: int) -> WarehouseState:
