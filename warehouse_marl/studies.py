@@ -44,26 +44,28 @@ STUDY_DIR = Path(__file__).resolve().parent.parent / "conf" / "study"
 OWN_KEYS = ("study",)  # what a study sets itself; an override of them is refused
 
 
-def study_names() -> list[str]:
-    """The studies shipped in ``conf/study/`` (installed as ``warehouse_marl.conf.study``)."""
+def study_folder():
+    """``conf/study/`` as installed (``warehouse_marl.conf.study``), else the checkout's folder: a
+    ``Traversable`` or ``Path`` (both offer ``/``, ``iterdir`` and ``read_text``)."""
     from importlib import resources
 
     try:
         folder = resources.files("warehouse_marl.conf") / "study"
-        names = [entry.name for entry in folder.iterdir()]
-    except (ModuleNotFoundError, FileNotFoundError):
-        names = [path.name for path in STUDY_DIR.glob("*.yaml")]
-    return sorted(name[:-5] for name in names if name.endswith(".yaml"))
+        if folder.is_dir():
+            return folder
+    except ModuleNotFoundError:
+        pass
+    return STUDY_DIR
+
+
+def study_names() -> list[str]:
+    """The studies shipped in ``conf/study/`` (installed as ``warehouse_marl.conf.study``)."""
+    return sorted(entry.name[:-5] for entry in study_folder().iterdir() if entry.name.endswith(".yaml"))
 
 
 def study_file_text(name: str) -> str:
     """The text of ``conf/study/<name>.yaml`` (installed as ``warehouse_marl.conf.study``)."""
-    from importlib import resources
-
-    try:
-        return (resources.files("warehouse_marl.conf") / "study" / f"{name}.yaml").read_text()
-    except (ModuleNotFoundError, FileNotFoundError):
-        return (STUDY_DIR / f"{name}.yaml").read_text()
+    return (study_folder() / f"{name}.yaml").read_text()
 
 
 USAGE = ("usage: warehouse-marl-study NAME [OVERRIDE ...] | export SWEEP_DIR OUT [--all] | list\n"
