@@ -233,8 +233,9 @@ def test_the_scale_study_runs_exports_and_reports_both_figures_at_a_tiny_budget(
                  "algo.frames_per_batch=400", "study.sections.references.env=[tiny_2ag,small_4ag]",
                  "study.sections.ppo.experiment=[ippo]", "study.sections.ppo.env=[tiny_2ag,small_4ag]",
                  "study.sections.value_decomposition.experiment=[qmix]", "study.sections.value_decomposition.env=[tiny_2ag]",
-                 *(f"~study.sections.{name}" for name in ("ppo_large", "communication", "communication_large",
-                                                          "continuous"))]
+                 # every other section left out, so a section added to the study does not grow this test
+                 *(f"~study.sections.{name}" for name in OmegaConf.load(CONF / "study" / "scale.yaml").study.sections
+                   if name not in ("references", "ppo", "value_decomposition"))]
     env = {**os.environ, "WAREHOUSE_MARL_STUDIES": str(studies), "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
     result = subprocess.run([sys.executable, "-m", "warehouse_marl.studies", "scale", *arguments], cwd=work,
                             capture_output=True, text=True, timeout=1200, env=env)

@@ -30,7 +30,9 @@ from warehouse_marl.tune import (  # noqa: E402
     open_storage,
     open_study,
     parse_search,
+    parse_tune,
     recover_dead_trials,
+    storage_url,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -159,6 +161,7 @@ def test_a_dead_workers_trial_is_failed_and_queued_again_and_a_live_ones_is_left
         trial.suggest_float("algo.lr", 1e-5, 1e-1, log=True)
         trial.set_user_attr("worker_host", HOST)
         trial.set_user_attr("worker_pid", pid)
+        trial.set_user_attr("worker_trial", trial.number)
     assert recover_dead_trials(study, settings) == [dead.number]
     states = {t.number: t.state for t in study.get_trials()}
     assert states[dead.number] == optuna.trial.TrialState.FAIL
@@ -166,6 +169,12 @@ def test_a_dead_workers_trial_is_failed_and_queued_again_and_a_live_ones_is_left
     waiting = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
     assert [t.params for t in waiting] == [study.trials[dead.number].params]
     assert recover_dead_trials(study, settings) == []  # once only
+    # the retry carries a copy of the dead trial's worker attributes; a live worker that has just taken it
+    # (RUNNING, not yet claimed for its own number) is not mistaken for the dead one
+    retry = study.ask()
+    assert retry.number == waiting[0].number and retry.user_attrs["worker_pid"] == dead_pid
+    assert recover_dead_trials(study, settings) == []
+    assert study.trials[retry.number].state == optuna.trial.TrialState.RUNNING
 
 
 def test_student_t_interval_of_three_seeds():
@@ -390,8 +399,50 @@ def test_a_journal_storage_trial_without_heartbeat_for_the_grace_period_is_faile
         trial.suggest_int("algo.epochs", 1, 4)
         trial.set_user_attr("worker_host", "another-machine")
         trial.set_user_attr("worker_pid", 1)
+        trial.set_user_attr("worker_trial", trial.number)
         trial.set_user_attr("heartbeat", beat)
     assert recover_dead_trials(study, settings) == [silent.number]
     assert study.trials[beating.number].state == optuna.trial.TrialState.RUNNING
     waiting = study.get_trials(states=(optuna.trial.TrialState.WAITING,))
     assert [t.params for t in waiting] == [study.trials[silent.number].params]
+    # its retry inherits the old heartbeat; taken just now, it counts from its own start
+    retry = study.ask()
+    assert retry.number == waiting[0].number and retry.user_attrs["heartbeat"] < time.time() - 50
+    assert recover_dead_trials(study, settings) == []
+
+
+def test_a_trial_failed_by_another_worker_while_it_trains_stops_and_the_worker_goes_on(tmp_path, monkeypatch):
+    """Another worker that takes a live trial for a dead one (a heartbeat stale under load) fails it and
+    queues it again: the worker training it stops at its next evaluation, marks its directory, and goes on
+    with the study (the retry included) instead of crashing on Optuna's refusal to tell a finished trial."""
+    from optuna.storages import RetryHeartbeatStaleTrialCallback
+
+    import warehouse_marl.tune as tune_module
+
+    cfg = _tune_config(tmp_path, ["search.trials=2", "search.rerun.seeds=[100]", "search.rerun.baseline=false",
+                                  "tune.poll_interval=0.1"], {})
+    real_train_run, failed_once = tune_module.train_run, []
+
+    def train_run_failed_from_outside(overrides, run_dir, on_evaluation=None, resume=False):
+        def on_evaluation_after_another_worker(frames, evaluation):
+            if not failed_once and on_evaluation is not None:  # the other worker's recovery, through its own handle
+                url = storage_url(parse_tune(cfg.tune), parse_search(cfg.search))
+                other = optuna.load_study(study_name="quick", storage=url)
+                running = other.get_trials(states=(optuna.trial.TrialState.RUNNING,))
+                other.tell(running[0].number, state=optuna.trial.TrialState.FAIL)
+                RetryHeartbeatStaleTrialCallback(max_retry=2)(other, other.trials[running[0].number])
+                failed_once.append(running[0].number)
+            if on_evaluation is not None:
+                on_evaluation(frames, evaluation)
+        return real_train_run(overrides, run_dir, on_evaluation_after_another_worker, resume)
+
+    monkeypatch.setattr(tune_module, "train_run", train_run_failed_from_outside)
+    summary = tune_module.tune_worker(cfg)
+    study = optuna.load_study(study_name="quick", storage=summary["storage"])
+    states = [t.state for t in study.trials]
+    assert states[failed_once[0]] == optuna.trial.TrialState.FAIL
+    assert states.count(optuna.trial.TrialState.COMPLETE) + states.count(optuna.trial.TrialState.PRUNED) == 2
+    assert optuna.trial.TrialState.RUNNING not in states
+    record = json.loads((tmp_path / "quick" / "tuning" / "trials" / f"{failed_once[0]:04d}" / "trial.json").read_text())
+    assert record["state"] == "failed" and "another worker" in record["reason"]
+    assert summary["winner"] is not None

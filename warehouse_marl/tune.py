@@ -72,6 +72,10 @@ class TuneError(Exception):
     """Input a search cannot start from; the message names the problem and the valid choices."""
 
 
+class TrialTakenOver(Exception):
+    """A running trial that another worker failed (its heartbeat looked stale) and queued again."""
+
+
 # ---------------------------------------------------------------------------------------------- settings
 @dataclass(frozen=True)
 class Param:
@@ -515,9 +519,14 @@ def recover_dead_trials(study, tune: TuneSettings) -> list[int]:
     now = time.time()
     for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         attrs = trial.user_attrs
-        dead_here = attrs.get("worker_host") == HOST and attrs.get("worker_pid") and not _alive(int(attrs["worker_pid"]))
-        beat = attrs.get("heartbeat", trial.datetime_start.timestamp() if trial.datetime_start else now)
-        silent = journal and now - float(beat) > tune.grace_period
+        # a retried trial starts with a copy of the dead one's user attributes (Optuna's retry callback):
+        # its worker, pid and heartbeat are someone else's until a live worker claims it for this number
+        claimed = attrs.get("worker_trial") == trial.number
+        dead_here = (claimed and attrs.get("worker_host") == HOST and attrs.get("worker_pid")
+                     and not _alive(int(attrs["worker_pid"])))
+        started = trial.datetime_start.timestamp() if trial.datetime_start else now
+        beat = float(attrs.get("heartbeat", started)) if claimed else started
+        silent = journal and now - beat > tune.grace_period
         if not (dead_here or silent):
             continue
         try:
@@ -568,9 +577,13 @@ def _write_trial_file(run_dir: Path, record: dict) -> None:
 
 
 def _claim(trial, run_dir: Path) -> None:
+    """Mark ``trial`` as this process's. ``worker_trial`` goes last: the claim counts once host, pid and a
+    first heartbeat of its own are set (a retry's copies of the dead trial's are ignored until then)."""
     trial.set_user_attr("worker_host", HOST)
     trial.set_user_attr("worker_pid", os.getpid())
     trial.set_user_attr("run_dir", str(run_dir.resolve()))
+    trial.set_user_attr("heartbeat", time.time())
+    trial.set_user_attr("worker_trial", trial.number)
 
 
 # ---------------------------------------------------------------------------------------------- training
@@ -624,6 +637,7 @@ class Worker:
     tune: TuneSettings
     groups: set[str] = field(default_factory=set)
     consecutive_failures: int = 0
+    _taken_over: str = ""  # why the last trial stopped, when another worker failed it while it ran
 
     def __post_init__(self) -> None:
         import optuna
@@ -655,6 +669,9 @@ class Worker:
         except optuna.TrialPruned:
             self.consecutive_failures = 0
             raise
+        except TrialTakenOver as error:  # not this worker's failure: the trial runs again elsewhere
+            self._taken_over = str(error)
+            raise
         except BaseException:
             self.consecutive_failures += 1
             raise
@@ -677,7 +694,14 @@ class Worker:
             value = evaluation.get(self.search.metric)
             if value is None:
                 return
-            trial.report(float(value), frames)
+            try:
+                trial.report(float(value), frames)
+            except optuna.exceptions.UpdateFinishedTrialError:
+                # another worker failed this trial (its heartbeat looked stale) and queued it again:
+                # stop here rather than train on for a trial that no longer counts
+                _write_trial_file(run_dir, {**record, "state": "failed", "frames": frames,
+                                            "reason": "failed by another worker while it ran; queued again"})
+                raise TrialTakenOver(f"trial {trial.number} was failed by another worker at {frames} frames") from None
             if trial.should_prune():
                 _write_trial_file(run_dir, {**record, "state": "pruned", "frames": frames, "value": value})
                 raise optuna.TrialPruned(f"pruned at {frames} frames ({self.search.metric} {value:.3f})")
@@ -703,7 +727,13 @@ class Worker:
             done, running = self.finished_and_running(self.study)
             if done + running >= self.search.trials:
                 break
-            self.study.optimize(self.search_objective, n_trials=1, catch=(Exception,))
+            try:
+                self.study.optimize(self.search_objective, n_trials=1, catch=(Exception,))
+            except ValueError as error:  # Optuna cannot tell a trial that another worker already finished
+                if not self._taken_over:
+                    raise
+                print(f"warehouse-marl-tune: {error} {self._taken_over}; going on", file=sys.stderr)
+            self._taken_over = ""
             if self.consecutive_failures >= 3:
                 raise TuneError(f"three trials in a row failed in this worker (see the errors above and "
                                 f"{self.tune.tuning_dir / 'trials'}): stopping")
