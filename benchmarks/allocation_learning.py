@@ -32,13 +32,12 @@ EXPERIMENTS = ("ippo", "ippo_allocation")
 
 def train(experiment: str, seed: int, frames: int, run_dir: Path) -> dict:
     """One run through the app (in this process); its final greedy evaluation and wall time."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-    from training_app import train_in_process
+    from warehouse_marl.tune import train_run  # the training app's config, composed and run in this process
 
     started = time.time()
-    final = train_in_process(f"experiment={experiment}", *SETTINGS, f"seed={seed}", f"train.total_frames={frames}",
-                             f"train.log_interval={frames // 10}", f"train.eval_interval={frames}",
-                             f"train.checkpoint_interval={frames}", run_dir=run_dir)
+    final = train_run([f"experiment={experiment}", *SETTINGS, f"seed={seed}", f"train.total_frames={frames}",
+                       f"train.log_interval={frames // 10}", f"train.eval_interval={frames}",
+                       f"train.checkpoint_interval={frames}"], run_dir)
     return {"experiment": experiment, "seed": seed, "frames": frames, "wall_s": time.time() - started,
             "deliveries": final["eval/deliveries"]}
 
