@@ -7,6 +7,10 @@ trials: 32
 overrides:
   - env=small_4ag
   - algo=ippo
+  # the action mask, as every IPPO study of this project runs it (results/paper_protocol_5M: IPPO+mask on
+  # small-4ag); without it IPPO's greedy return at 2M frames of 500-step episodes is 0 whatever the rest,
+  # so the search would have nothing to rank (the defaults it must beat are IPPO+mask's)
+  - env.action_mask=true
   - train.total_frames=2_000_000
   - train.eval_interval=200_000
   - train.log_interval=100_000
