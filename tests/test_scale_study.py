@@ -43,15 +43,16 @@ def test_the_grid_is_the_ladder_times_the_methods_with_value_decomposition_up_to
     assert decomposition == {env for env in LADDER if robots[env] <= 16}
     assert {(e, v) for e, v in cells if e in ("ippo_tarmac", "ippo_msg_bits")} == {
         (e, v) for e in ("ippo_tarmac", "ippo_msg_bits") for v in ("scale_16ag", "scale_32ag")}
-    assert {e for e, v in cells if v == "continuous_large_16"} == {"random", "ippo", "qmix_gru"}
+    assert {e for e, v in cells if v == "continuous_large_16"} == {"random", "scripted", "ippo", "qmix_gru"}
     # what the cells are: VDN / QMIX MLP agents on the concatenated observations, message bits, TarMAC, the mask
     section_of = {(e, v): (name, s["overrides"]) for name, s in sections.items() for e in s["experiment"] for v in s["env"]}
     for cell in [("qmix", "scale_16ag"), ("ippo_msg_bits", "scale_32ag"), ("ippo_tarmac", "scale_16ag"),
-                 ("qmix_gru", "continuous_large_16"), ("mappo", "scale_128ag"), ("ippo_allocation", "scale_64ag"),
-                 ("mappo_allocation", "tiny_2ag")]:
+                 ("qmix_gru", "continuous_large_16"), ("scripted", "continuous_large_16"), ("mappo", "scale_128ag"),
+                 ("ippo_allocation", "scale_64ag"), ("mappo_allocation", "tiny_2ag")]:
         config = settings(f"experiment={cell[0]}", f"env={cell[1]}", *section_of[cell][1])
         assert config.env.action_mask and config.resume == "auto" and config.study.seeds >= 3
-        assert config.train.eval_interval * 10 == config.train.total_frames or config.algo.name in ("random", "planner")
+        assert config.train.eval_interval * 10 == config.train.total_frames or \
+            config.algo.name in ("random", "planner", "scripted")
         if config.algo.name in ("qmix", "vdn"):
             assert config.model.name == ("gru" if cell[0] == "qmix_gru" else "mlp")
         if cell[0] in ("qmix", "vdn"):
@@ -74,6 +75,10 @@ def test_every_learner_of_a_rung_trains_the_rungs_budget_and_the_references_thei
         assert frames == {budgets[env]}
     assert settings("experiment=planner", "env=scale_128ag").train.total_frames == fixed["planner"]
     assert settings("experiment=random", "env=small_4ag").train.total_frames == fixed["random"]
+    # the straight-line script: one 200-step episode in each of its warehouses, and it drives the env of its cell
+    scripted = settings("experiment=scripted", "env=continuous_large_16")
+    assert scripted.train.total_frames == fixed["scripted"] == scripted.algo.num_envs * 200
+    assert (scripted.algo.env_family, scripted.algo.env_task) == ("continuous", "large-16")
     # a factor on every budget, rounded down to whole batches (IPPO's 25,600 frames), at least one
     assert settings("experiment=ippo", "env=tiny_2ag", "study.budget_scale=0.1").train.total_frames == \
         budgets["tiny_2ag"] // 10 // 25_600 * 25_600

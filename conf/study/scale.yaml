@@ -1,7 +1,8 @@
 # @package _global_
 # The scale study (issue 29): RWARE's ladder from 2 to 128 robots x {random, planner, ippo, mappo, ippo and
 # mappo over the task allocation, vdn, qmix},
-# the communication cells of issue 30 at 16 and 32 robots, and the continuous warehouse at 16 robots;
+# the communication cells of issue 30 at 16 and 32 robots, and the continuous warehouse at 16 robots
+# (random, the straight-line script, ippo, qmix_gru);
 # study.seeds seeds each, greedy evaluation, 500-step RWARE episodes (200 in the continuous warehouse),
 # the action mask on. docs/studies.md ("The scale study") has the budget table and how it was measured.
 #
@@ -33,11 +34,13 @@ study:
     scale_64ag: 896_000      # MAPPO 316
     scale_128ag: 358_400     # MAPPO 131
     continuous_large_16: 4_249_600  # IPPO 1,433 (QMIX+GRU 3,826)
-  # Methods that learn nothing, by algo.name: one 500-step episode of collection in each of their
-  # warehouses (random 64, the planner 4), whatever the rung; their figure is the final greedy evaluation.
+  # Methods that learn nothing, by algo.name: one episode of collection in each of their warehouses (random 64
+  # and the planner 4 on RWARE's 500-step rungs; the straight-line script 64 in the continuous warehouse's
+  # 200-step episodes), whatever the rung; their figure is the final greedy evaluation.
   fixed_budgets:
     random: 32_000
     planner: 2_000
+    scripted: 12_800
   budget_scale: 1.0  # a factor on every budget (rounded down to whole batches, at least one)
   sections:
     references:  # learning nothing: random play (the floor) and the centralised planner (the reference)
@@ -68,8 +71,9 @@ study:
       experiment: [ippo_tarmac, ippo_msg_bits]
       env: [scale_32ag]
       overrides: [algo.num_envs=64, algo.frames_per_batch=3200, algo.minibatch_size=800]
-    continuous:  # the continuous warehouse at 16 robots (each algorithm's tuned settings, conf/tuning/)
-      experiment: [random, ippo, qmix_gru]
+    continuous:  # the continuous warehouse at 16 robots (each learner's tuned settings, conf/tuning/), with its
+      # straight-line script (algo=scripted, learning nothing) beside random play
+      experiment: [random, scripted, ippo, qmix_gru]
       env: [continuous_large_16]
 env:
   action_mask: true
