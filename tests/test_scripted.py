@@ -108,7 +108,9 @@ def test_it_refuses_envs_it_cannot_drive(tmp_path):
 
 
 def test_it_runs_through_the_training_app_and_delivers(tmp_path):
-    final = train_in_process("experiment=scripted", "env=continuous_warehouse", "algo.num_envs=4",
+    """With an env override the settings copy it (a fourth robot: the builder checks the robots against the env's)."""
+    final = train_in_process("experiment=scripted", "env=continuous_warehouse", "env.overrides.n_robots=4",
+                             "algo.num_envs=4",
                              "algo.frames_per_batch=800", "train.total_frames=800", "train.log_interval=800",
                              "train.eval_interval=800", "train.checkpoint_interval=800", "train.eval_episodes=4",
                              "train.gif=false", "train.progress_bar=false", run_dir=tmp_path / "run")

@@ -36,11 +36,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import torch
-from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModule
 from torch import nn
 
@@ -130,14 +130,14 @@ class StraightLine(nn.Module):
 
 
 def overrides_dict(overrides: Any) -> dict[str, Any]:
-    """The env's set overrides (None values dropped) from a dataclass, a DictConfig, a mapping or None."""
+    """The env's set overrides (None values dropped, sequences as lists) from a dataclass, a mapping (an
+    OmegaConf node too: duck-typed, so the settings need no OmegaConf) or None."""
     if overrides is None:
         return {}
     if dataclasses.is_dataclass(overrides):
         overrides = dataclasses.asdict(overrides)
-    elif isinstance(overrides, DictConfig):
-        overrides = OmegaConf.to_container(overrides, resolve=True)
-    return {key: value for key, value in dict(overrides).items() if value is not None}
+    return {key: list(value) if isinstance(value, Sequence) and not isinstance(value, str) else value
+            for key, value in overrides.items() if value is not None}
 
 
 def scripted_geometry(env: EnvInfo, algo: ScriptedSettings) -> StraightLineGeometry:
