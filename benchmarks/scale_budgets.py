@@ -8,7 +8,7 @@ evaluation (and the sampled one where the run makes it) timed the same way, and 
 
 A rung's budget is the largest multiple of 25,600 frames (IPPO's batch) for which its slowest learner's
 run, collection and learning plus the study's 10 evaluations, fits ``--minutes`` of CPU on one core;
-methods with a fixed budget (``study.fixed_budgets``: random, the planner) are timed at that budget.
+methods with a fixed budget (``study.fixed_budgets``: random, the planner, the script) are timed at that budget.
 Prints the measurements and the table of docs/studies.md, and the YAML block of ``study.budgets``.
 
     OMP_NUM_THREADS=1 python benchmarks/scale_budgets.py [--minutes 50] [--only ladder] [--env scale_8ag]
@@ -142,7 +142,7 @@ def main() -> None:
     rows = [json.loads(line) for line in args.from_json.read_text().splitlines()] if args.from_json else []
     done = {(row["section"], row["experiment"], row["env"]) for row in rows}
     for section, experiment, env, overrides in cells(args.only, args.env, args.experiments):
-        if (section, experiment, env) in done or (args.learners_only and experiment in ("random", "planner")):
+        if (section, experiment, env) in done or (args.learners_only and experiment in ("random", "planner", "scripted")):
             continue
         command = [sys.executable, __file__, "--batches", str(args.batches), "--shrink", str(args.shrink),
                    "--cell", experiment, env, json.dumps(overrides)]
