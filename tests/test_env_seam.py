@@ -195,19 +195,25 @@ def test_masac_needs_a_state_only_with_a_centralised_critic(tmp_path):
     assert (run_dir / "checkpoints" / "last.pt").is_file()
 
 
-# The centralised planner (algo=planner) plans under RWARE's rules by design (issue 29): it is the one
-# algorithm that may know the env family; the training loop and every learning algorithm may not.
-RWARE_SPECIFIC = {"planner.py", "planning.py"}
+# The references that learn nothing are written for one env family by design (issue 29): the centralised
+# planner (algo=planner) plans under RWARE's rules, the straight-line script (algo=scripted) steers in the
+# continuous warehouse. They are the only modules that may know a family; the training loop and every
+# learning algorithm may not.
+FAMILY_SPECIFIC = {"planner.py": "rware", "planning.py": "rware", "scripted.py": "continuous"}
 
 
-def test_no_training_or_algorithm_module_names_rware():
+def test_no_training_or_algorithm_module_names_an_env_family():
     root = Path(__file__).resolve().parents[1] / "warehouse_marl"
+    families = sorted(path.parent.name for path in (root / "envs").glob("*/__init__.py"))
+    assert {"rware", "continuous"} <= set(families)
     for folder in ("training", "algorithms"):
         for path in (root / folder).glob("*.py"):
-            if folder == "algorithms" and path.name in RWARE_SPECIFIC:
-                continue
             text = path.read_text()
-            assert "envs.rware" not in text and "RwareEnv" not in text, f"{path.name} reaches into RWARE"
+            for family in families:
+                if folder == "algorithms" and FAMILY_SPECIFIC.get(path.name) == family:
+                    continue
+                assert f"envs.{family}" not in text, f"{folder}/{path.name} reaches into envs.{family}"
+            assert "RwareEnv" not in text or FAMILY_SPECIFIC.get(path.name) == "rware", f"{path.name} names RwareEnv"
 
 
 # ---------------------------------------------------------------------------- VMAS
