@@ -198,3 +198,45 @@ def test_adapter_state_on_demand_equals_the_torchrl_state(adapter_and_env):
         adapter.step({agent: int(actions[0, i]) for i, agent in enumerate(adapter.possible_agents)})
         td["agents", "action"] = torch.as_tensor(actions)
         td = env.step(td)["next"]
+
+
+def _assert_same_tensordicts(ours, theirs, where):
+    assert type(ours) is type(theirs) and ours.batch_size == theirs.batch_size, where
+    assert set(ours.keys(True, True)) == set(theirs.keys(True, True)), where
+    for key in theirs.keys(True, True):
+        assert torch.equal(ours[key], theirs[key]), (where, key)
+    for key in theirs.keys(True, False):  # nested containers keep their batch sizes
+        if not isinstance(theirs[key], torch.Tensor):
+            assert ours[key].batch_size == theirs[key].batch_size, (where, key)
+
+
+@pytest.mark.parametrize("make", [
+    lambda: RwareEnv("tiny-2ag", num_envs=1, seed=0, max_steps=4),
+    lambda: RwareEnv("tiny-2ag", num_envs=3, seed=0, msg_bits=1, action_mask=True, max_steps=5),
+    lambda: RwareEnv("tiny-2ag", num_envs=2, seed=0, include_state=False, observation_type="dict", max_steps=3),
+    lambda: ContinuousWarehouseEnv(num_envs=2, seed=0, max_steps=5),
+], ids=["rware-one", "rware-mask-bits", "rware-dict-no-state", "continuous"])
+def test_lean_step_and_maybe_reset_equals_torchrl(make):
+    """The env's step_and_maybe_reset gives what TorchRL's gives (both outputs, the state after), through
+    episode ends and a partial reset between steps; a "next" entry in the input goes to TorchRL's."""
+    ours_env, torchrl_env = make(), make()
+    td_ours, td_theirs = ours_env.reset(), torchrl_env.reset()
+    for step in range(12):
+        if step == 2 and ours_env.num_envs > 1:  # env 0 alone restarts: the envs' episodes end apart
+            for env, td in ((ours_env, td_ours), (torchrl_env, td_theirs)):
+                reset = torch.zeros(env.num_envs, 1, dtype=torch.bool)
+                reset[0] = True
+                td.update(env.reset(td.clone().set("_reset", reset)))
+        torch.manual_seed(step)  # (the same actions for both envs)
+        actions = ours_env.full_action_spec.rand()
+        td_ours["agents", "action"] = actions["agents", "action"].clone()
+        td_theirs["agents", "action"] = actions["agents", "action"].clone()
+        out_ours, td_ours = ours_env.step_and_maybe_reset(td_ours)
+        out_theirs, td_theirs = EnvBase.step_and_maybe_reset(torchrl_env, td_theirs)
+        _assert_same_tensordicts(out_ours, out_theirs, f"step {step}: step output")
+        _assert_same_tensordicts(td_ours, td_theirs, f"step {step}: next root")
+        _assert_same_tensordicts(ours_env.get_state(), torchrl_env.get_state(), f"step {step}: state")
+    # An input with a preset "next" takes TorchRL's path, which lets the preset's extra keys through.
+    td_ours["next"] = TensorDict({"extra": torch.ones(ours_env.num_envs)}, batch_size=ours_env.batch_size)
+    out, _ = ours_env.step_and_maybe_reset(td_ours)
+    assert torch.equal(out["next", "extra"], torch.ones(ours_env.num_envs))

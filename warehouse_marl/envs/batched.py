@@ -55,6 +55,13 @@ def private_code(fn: Callable) -> Callable:
 _new_tensordict = getattr(TensorDict, "_new_unsafe", TensorDict)
 
 
+def _entry_names(tensordict: TensorDict):
+    """The names of a TensorDict's own entries, as a view that compares with a set in C (the public
+    ``keys()`` view compares entry by entry in Python: ~5 µs a comparison, five a step)."""
+    entries = getattr(tensordict, "_tensordict", None)
+    return entries.keys() if isinstance(entries, dict) else set(tensordict.keys())
+
+
 def draw_seed() -> int:
     """A seed from torch's global RNG (what an env uses when it is given none)."""
     return int(torch.empty((), dtype=torch.int64).random_())
@@ -271,27 +278,59 @@ class BatchedWarehouseEnv(EnvBase):
 
     def _make_lean_step_mdp(self) -> Callable[[TensorDictBase], TensorDictBase]:
         group, general = self.group, (lambda: EnvBase._step_mdp.fget(self))
-        observed = {"observation"} | ({"action_mask"} if self.emit_action_mask else set())
-        root_keys = {group, STATS, *DONE_KEYS} | ({STATE} if self.include_state else set())
-        stat_keys = set(self.stat_keys)
+        observed = frozenset({"observation"} | ({"action_mask"} if self.emit_action_mask else set()))
+        root_keys = frozenset({group, STATS, *DONE_KEYS} | ({STATE} if self.include_state else set()))
+        root_and_next, with_action, with_reward = root_keys | {"next"}, observed | {"action"}, observed | {"reward"}
+        stat_keys = frozenset(self.stat_keys)
+        other_keys = tuple(key for key in root_keys if key not in (group, STATS))
 
         def step_mdp(tensordict: TensorDictBase) -> TensorDictBase:
             if (type(tensordict) is TensorDict and not tensordict._has_names()
-                    and tensordict.keys() == root_keys | {"next"}):
+                    and _entry_names(tensordict) == root_and_next):
                 agents, next_td = tensordict._get_str(group, None), tensordict._get_str("next", None)
-                if (type(agents) is TensorDict and type(next_td) is TensorDict and agents.keys() == observed | {"action"}
-                        and next_td.keys() == root_keys and tensordict._get_str(STATS, None).keys() == stat_keys):
-                    next_agents = next_td._get_str(group, None)
-                    if type(next_agents) is TensorDict and next_agents.keys() == observed | {"reward"}:
+                stats = tensordict._get_str(STATS, None)
+                if (type(agents) is TensorDict and type(next_td) is TensorDict and type(stats) is TensorDict
+                        and _entry_names(agents) == with_action and _entry_names(next_td) == root_keys
+                        and _entry_names(stats) == stat_keys):
+                    next_agents, next_stats = next_td._get_str(group, None), next_td._get_str(STATS, None)
+                    if (type(next_agents) is TensorDict and _entry_names(next_agents) == with_reward
+                            and type(next_stats) is TensorDict and not next_stats._has_names()):
                         entries = {key: next_agents._get_str(key, None) for key in observed}
                         entries["action"] = agents._get_str("action", None)
-                        out = {key: next_td._get_str(key, None) for key in root_keys if key != group}
-                        out[STATS] = out[STATS].copy()
+                        out = {key: next_td._get_str(key, None) for key in other_keys}
+                        # New containers holding the same tensors (what TorchRL's step_mdp gives; the
+                        # stats' container must not be next's: a partial reset updates the root in place).
+                        out[STATS] = _new_tensordict({key: next_stats._get_str(key, None) for key in next_stats.keys()},
+                                                     batch_size=next_stats.batch_size, device=next_stats.device)
                         out[group] = _new_tensordict(entries, batch_size=agents.batch_size, device=agents.device)
                         return _new_tensordict(out, batch_size=tensordict.batch_size, device=tensordict.device)
             return general()(tensordict)
 
         return step_mdp
+
+    def step_and_maybe_reset(self, tensordict: TensorDictBase) -> tuple[TensorDictBase, TensorDictBase]:
+        """TorchRL's ``step_and_maybe_reset`` (what collectors and a plain loop call), with a lean path for
+        the plain case: a TensorDict of this env's batch and device without ``"next"`` or ``"_step"``
+        entries, no ``env.compile()``, no post-``step_mdp`` hooks, no native auto-reset and no type checks.
+        Then it runs what TorchRL's would (``_step``, the ``"next"`` entry, :attr:`_step_mdp`, the done
+        test and the partial ``reset``) without its generic per-call checks (~10 % of a step at
+        ``num_envs=1``, ``benchmarks/README.md``); anything else goes to TorchRL's. Tested equal to
+        TorchRL's through episode ends (``tests/test_small_batch.py``)."""
+        if (type(tensordict) is not TensorDict or self.run_type_checks or self._post_step_mdp_hooks is not None
+                or "_compiled_step_and_maybe_reset" in self.__dict__
+                or self.__dict__.get("_torchrl_native_autoreset", False)
+                or tensordict.batch_size != self.batch_size or tensordict.device != self.device):
+            return super().step_and_maybe_reset(tensordict)
+        names = _entry_names(tensordict)
+        if "next" in names or "_step" in names:
+            return super().step_and_maybe_reset(tensordict)
+        tensordict._set_str("next", self._step(tensordict), validated=True, inplace=False)
+        tensordict_ = self._step_mdp(tensordict)
+        done = tensordict_._get_str("done", None)
+        if done is not None and bool(done.any()):
+            tensordict_._set_str("_reset", done.clone(), validated=True, inplace=False)
+            tensordict_ = self.reset(tensordict_, select_reset_only=True)
+        return tensordict, tensordict_
 
     # ------------------------------------------------------------------ the lean path (no TensorDict)
     def restart(self) -> dict:

@@ -257,6 +257,8 @@ class OneEnvFlatObservation:
         self.own_table = own
         # window shelf code (0 none, 1 shelf, 2 requested) = present + requested, by shelf index
         self.shelf_present = (np.arange(self.n_shelves + 1) < self.n_shelves).astype(np.int64)
+        # Per-agent codes with the "no agent" entry n last, refilled each call (np.append costs ~3x).
+        self.agent_code = np.zeros(self.n + 1, dtype=np.int64)
 
     def __call__(self, state: WarehouseState) -> torch.Tensor:
         n = self.n
@@ -265,7 +267,8 @@ class OneEnvFlatObservation:
         cells = cell[:, None] + self.window  # [n, K]
         agents = state.agent_grid.numpy()[0][cells]
         shelves = state.shelf_grid.numpy()[0][cells]
-        agent_code = np.append(heading + 1, 0)[agents]  # 0 no agent, else 1 + heading
+        np.add(heading, 1, out=self.agent_code[:n])
+        agent_code = self.agent_code[agents]  # 0 no agent, else 1 + heading
         shelf_code = (self.shelf_present + state.requested.numpy()[0])[shelves]
         window = self.cell_table[agent_code * 3 + shelf_code]  # [n, K, 7]
         if self.msg_bits:
@@ -284,6 +287,8 @@ class OneEnvGlobalState:
         self.map_cells = geometry.map_cells.numpy()
         self.goal_layer = observer.goal_layer.numpy()
         self.shape = (1, 6, geometry.height, geometry.width)
+        # Per-agent (heading + 1, load) with the "no agent" row n last (zeros), refilled each call.
+        self.agent_rows = np.zeros((2, self.n + 1), dtype=np.uint8)
 
     def __call__(self, state: WarehouseState) -> torch.Tensor:
         agents = state.agent_grid.numpy()[0][self.map_cells]
@@ -292,7 +297,9 @@ class OneEnvGlobalState:
         channels[0] = shelves < self.n_shelves
         channels[1] = state.requested.numpy()[0][shelves]
         channels[2] = agents < self.n
-        channels[3] = np.append(state.agent_dir.numpy()[0] + 1, 0)[agents]
-        channels[4] = np.append(state.carried_shelf.numpy()[0] < self.n_shelves, False)[agents]
+        rows = self.agent_rows
+        np.add(state.agent_dir.numpy()[0], 1, out=rows[0, :self.n], casting="unsafe")
+        np.less(state.carried_shelf.numpy()[0], self.n_shelves, out=rows[1, :self.n], casting="unsafe")
+        channels[3:5] = rows[:, agents]
         channels[5] = self.goal_layer
         return torch.from_numpy(channels.reshape(self.shape))
