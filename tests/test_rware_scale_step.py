@@ -185,3 +185,38 @@ def test_collision_rounds_bounded_by_the_data_give_the_full_count_result(task, b
     longest_bound = int(into_agent.sum(1).max())
     assert movement.doubling_rounds(longest_bound + 1) < movement.doubling_rounds(env.n_agents)  # fewer rounds ran
     assert int(full.chain_ties.sum()) > 0 and int(full.moves.sum()) > 0
+
+
+@pytest.mark.slow  # (a cold compile of this graph takes ~90 s on the 2-core VM)
+def test_compiled_whole_step_matches_eager_on_crowded_goals():
+    """``compile_dynamics`` at a small batch runs the whole step as one graph, its deliveries in the
+    static number of rounds (one per goal): the same outputs and states as the eager step's rounds,
+    on states where envs deliver several times in one step and replacements request later goals."""
+    overrides = {"layout": DENSE_GOALS_LAYOUT, "n_agents": 10, "request_queue_size": 6, "include_state": True}
+    eager = RwareEnv(None, num_envs=32, seed=0, **overrides)
+    compiled = RwareEnv(None, num_envs=32, seed=0, compile_dynamics=True, **overrides)
+    assert compiled._whole_step is not None
+    rng = np.random.default_rng(1)
+    generator = torch.Generator()
+    several = 0
+    for round_ in range(3):
+        state = crowded_goal_states(eager, rng, 0.9, 0.5)
+        draws = torch.as_tensor(rng.random((32, len(eager.layout.goals))), dtype=torch.float32)
+        outs, states = [], []
+        for env in (eager, compiled):
+            env.set_state(state)
+            env.replacement_draws = lambda draws=draws: draws
+            generator.manual_seed(round_)  # the same random actions for both envs
+            steps = []
+            actions = [torch.zeros(32, 10, dtype=torch.int64)] + [torch.randint(0, 5, (32, 10), generator=generator)
+                                                                  for _ in range(3)]
+            for action in actions:
+                steps.append(env.step(TensorDict({"agents": {"action": action}}, batch_size=(32,)))["next"])
+            outs.append(steps)
+            states.append(env.get_state())
+        for step, (ours, theirs) in enumerate(zip(*outs)):
+            for key in theirs.keys(True, True):
+                assert torch.equal(ours[key], theirs[key]), (step, key)
+        assert all(torch.equal(states[0][key], states[1][key]) for key in states[0].keys(True, True))
+        several += int((outs[0][0]["stats", "deliveries"] > 1).sum())
+    assert several > 0, "no env delivered twice in one step: the case tests nothing about the rounds"

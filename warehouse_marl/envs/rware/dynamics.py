@@ -11,7 +11,12 @@ compiles the first (and the observation), while the grid caches are updated in p
 * :func:`apply_moves` (in place): move agents and carried shelves in the grid caches;
 * :func:`settle` (pure, eager): deliveries, request replacement, rewards, counters and limits. The
   deliveries of all goals are resolved together in rounds, one per delivery in the env that
-  delivers most this step (:func:`deliver`), so their number depends on the data.
+  delivers most this step (:func:`deliver`), so their number depends on the data; traced by
+  ``torch.compile`` it is the static bound, one round per goal, with the same results.
+
+At small batches ``RwareEnv(compile_dynamics=True)`` compiles all three phases and the observation
+as one graph instead (the grid update on copies of the caches): there a graph's fixed per-call cost,
+not its arithmetic, is what a step pays, and two graphs with eager phases between pay it twice.
 
 Randomness enters only as the ``replacement_draw`` argument of :func:`settle`.
 
@@ -28,6 +33,7 @@ goal at every batch size: it is the end of their rounds.)
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -189,8 +195,10 @@ def settle(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MovePl
             step (goals in order) uses column ``k`` to choose the shelf that replaces it, as the
             reference consumes one draw per delivery.
 
-    The deliveries run in rounds (:func:`deliver`): their number depends on the data, so this phase
-    is not compiled (its tensors are ``[B, G]`` and ``[B, R]``, a few dozen small ops a step).
+    The deliveries run in rounds (:func:`deliver`): eagerly their number depends on the data, so at
+    large batches this phase stays eager between the compiled graphs (its tensors are ``[B, G]`` and
+    ``[B, R]``, a few dozen small ops a step); the small-batch whole-step graph traces it with one
+    round per goal.
     """
     queue, requested, reward, has_delivered, deliveries = deliver(geometry, rules, state, plan, replacement_draw)
     step_count = state.step_count + 1
@@ -217,6 +225,9 @@ def deliver(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MoveP
     delivery whose shelf is requested (a ``[B, G]`` test), draws its replacement and marks later goals
     whose shelf the replacement requests. Rounds repeat while any env has such a goal: as many as
     the most deliveries in one env this step (usually 0 or 1), not one per goal.
+    Under ``torch.compile`` (branch-free) it runs ``G`` rounds, the most one env can need: each round
+    delivers at a goal after the previous one, and a round in which an env finds no pending goal leaves
+    it as it is (its pending set stays empty from then on), so the extra rounds change nothing.
 
     Returns:
         ``(request_queue [B, R], requested [B, S + 1], reward [B, n], has_delivered [B, n],
@@ -231,16 +242,17 @@ def deliver(geometry: Geometry, rules: Rules, state: WarehouseState, plan: MoveP
         return queue, requested, reward, has_delivered, deliveries
     goal_shelf = state.shelf_grid.index_select(1, geometry.goal_cells).long()  # [B, G], S where none
     pending = requested.gather(1, goal_shelf)  # [B, G]: the shelf on the goal is requested now
-    if not bool(pending.any()):  # most steps: no requested shelf on any goal, queue and mask stand
+    traced = torch.compiler.is_compiling()
+    if not traced and not bool(pending.any()):  # most steps: no requested shelf on a goal, nothing changes
         return queue, requested, reward, has_delivered, deliveries
     goal_index = torch.arange(n_goals, device=queue.device)
     delivered = torch.zeros_like(pending)  # [B, G]
     unvisited = torch.ones_like(pending)  # goals after the last delivery so far
     n_candidates = n_shelves - rules.request_queue_size
-    while True:
+    for _ in range(n_goals) if traced else itertools.count():
         pending = pending & unvisited
         found = pending.any(1)  # [B]
-        if not bool(found.any()):
+        if not traced and not bool(found.any()):
             break
         goal = torch.where(found, pending.to(torch.uint8).argmax(1), n_goals)  # first pending goal (G: none)
         at_goal = goal_index == goal[:, None]

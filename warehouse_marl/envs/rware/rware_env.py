@@ -53,6 +53,9 @@ from warehouse_marl.envs.rware.types import (
 )
 
 STAT_KEYS = ("deliveries", "blocked_moves", "idle_agents", "chain_ties")
+# Up to this many envs ``compile_dynamics`` compiles the whole step as one graph: measured faster than
+# the two-graph form at 16 and 64 envs (1.9x, 1.5x; at 256 the loaded VM could not tell them apart).
+WHOLE_STEP_MAX_BATCH = 64
 
 
 class RwareEnv(BatchedWarehouseEnv):
@@ -66,10 +69,16 @@ class RwareEnv(BatchedWarehouseEnv):
         seed: seed of the environment's own generator (default: drawn from torch's global RNG).
         include_state: emit the global ``"state"`` grid (for mixers / centralised critics).
         action_mask: emit ``("agents", "action_mask")``.
-        compile_dynamics: ``torch.compile`` the pure step (faster from a few hundred envs; a few seconds
-            to compile). Without it, one warehouse on the CPU (``num_envs=1``, at most
-            ``one_env.MAX_AGENTS`` agents) steps on Python ints (:mod:`~warehouse_marl.envs.rware.one_env`),
-            which is faster there than any compiled graph.
+        compile_dynamics: ``torch.compile`` the pure step. Up to ``WHOLE_STEP_MAX_BATCH`` (64) envs the
+            whole step and its observation are one graph; above, the move planning and the observation
+            are two graphs with the grid writes and deliveries eager between them (in place, which
+            large batches need). Off by default, because the first step compiles: at 16 envs on the
+            2-core VM it made steps ~2x faster than eager but took ~25 s warm (inductor's on-disk cache)
+            to ~75-120 s cold, so it pays for itself after ~2.5 x 10^4 steps warm and ~10^5 cold (long
+            training runs, not an evaluation, a GIF or a debug session; ``benchmarks/README.md``).
+            Without it, one warehouse on the CPU (``num_envs=1``, at most ``one_env.MAX_AGENTS``
+            agents) steps on Python ints (:mod:`~warehouse_marl.envs.rware.one_env`), which is faster
+            there than any compiled graph.
         state_format: ``"grid"`` (the ``[B, 6, H, W]`` uint8 channels) or ``"flat"`` (the same values as one
             float32 vector ``[B, 6HW]``, what an MLP mixer or critic takes as it is):
             :class:`~warehouse_marl.envs.interop.StateFormat`.
@@ -123,12 +132,24 @@ class RwareEnv(BatchedWarehouseEnv):
             num_envs == 1 and self.device.type == "cpu" and not compile_dynamics
             and config.n_agents <= MAX_AGENTS) else None
         self._plan, self._observe_step = self._make_phases()
+        self._whole_step: Callable | None = None
         if compile_dynamics:
             # Inner loops over n_agents (often 2) vectorise badly; the kernels are gather-bound.
             # Indices are valid by construction, so the per-gather bounds checks are dropped.
             options = {"cpp.simdlen": 1, "assert_indirect_indexing": False} if self.device.type == "cpu" else None
-            self._plan = torch.compile(private_code(self._plan), dynamic=False, options=options)
-            self._observe_step = torch.compile(private_code(self._observe_step), dynamic=False, options=options)
+            if num_envs <= WHOLE_STEP_MAX_BATCH:
+                # A small batch pays the graph's per-call wrapper, not its arithmetic: one graph, and
+                # without inductor's input size asserts and dynamo's non-tensor guards. Both are safe
+                # here: the graph is private to this env, its tensor inputs (the env's own state, checked
+                # actions, draws) keep their guards on shape, stride and dtype, and what else it reads
+                # (the closure's tables and rules) never changes.
+                small = dict(options or {}, size_asserts=False, alignment_asserts=False, scalar_asserts=False,
+                             guard_filter_fn=torch.compiler.keep_tensor_guards_unsafe)
+                self._whole_step = torch.compile(private_code(self._make_whole_step()), dynamic=False,
+                                                 fullgraph=True, options=small)
+            else:
+                self._plan = torch.compile(private_code(self._plan), dynamic=False, options=options)
+                self._observe_step = torch.compile(private_code(self._observe_step), dynamic=False, options=options)
         self._finish_setup(seed)
 
     @property
@@ -192,8 +213,8 @@ class RwareEnv(BatchedWarehouseEnv):
 
     # ------------------------------------------------------------------ dynamics
     def _make_phases(self) -> tuple[Callable, Callable]:
-        """The two phases that ``compile_dynamics`` compiles: the move planning and the observation.
-        The deliveries in between (:func:`~warehouse_marl.envs.rware.dynamics.settle`) stay eager: their
+        """The two phases that ``compile_dynamics`` compiles above ``WHOLE_STEP_MAX_BATCH`` envs: the move
+        planning and the observation. The deliveries in between (:func:`~warehouse_marl.envs.rware.dynamics.settle`) stay eager: their
         number of rounds depends on the data, and their tensors are ``[B, goals]`` and ``[B, requests]``."""
         geometry, rules = self.geometry, self.rules
 
@@ -202,10 +223,28 @@ class RwareEnv(BatchedWarehouseEnv):
 
         return plan, self._make_observe()
 
+    def _make_whole_step(self) -> Callable:
+        """The whole step as one pure function for one compiled graph (``compile_dynamics`` at small
+        batches): planning, the grid update on copies of the grid caches, the deliveries in their static
+        number of rounds and the observation."""
+        geometry, rules, observe = self.geometry, self.rules, self._make_observe()
+
+        def whole_step(state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor):
+            plan = dynamics.plan_moves(geometry, rules, state, actions)
+            state = state._replace(agent_grid=state.agent_grid.clone(), shelf_grid=state.shelf_grid.clone(),
+                                   shelf_cell=state.shelf_cell.clone())
+            state = dynamics.apply_moves(geometry, rules, state, plan)
+            state, info = dynamics.settle(geometry, rules, state, plan, draw)
+            return state, info, observe(state)
+
+        return whole_step
+
     def _transition(self, state: WarehouseState, actions: torch.Tensor, draw: torch.Tensor,
                     observe: Callable | None = None):
         """One step: the pure planning phase, the in-place grid update, the settling phase, the observation
         (``observe``, e.g. the adapters' one without the global state, else the env's own)."""
+        if self._whole_step is not None:
+            return self._whole_step(state, actions, draw)
         if self._one_env_step is not None:
             state, info = self._one_env_step(state, actions, draw)
             return state, info, (observe or self._observe_step)(state)
