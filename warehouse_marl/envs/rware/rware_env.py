@@ -73,9 +73,10 @@ class RwareEnv(BatchedWarehouseEnv):
             whole step and its observation are one graph; above, the move planning and the observation
             are two graphs with the grid writes and deliveries eager between them (in place, which
             large batches need). Off by default, because the first step compiles: at 16 envs on the
-            2-core VM it made steps ~2x faster than eager but took ~25 s warm (inductor's on-disk cache)
-            to ~75-120 s cold, so it pays for itself after ~2.5 x 10^4 steps warm and ~10^5 cold (long
-            training runs, not an evaluation, a GIF or a debug session; ``benchmarks/README.md``).
+            loaded 2-core VM the compiled step ran ~2.5x the eager one's rate (saving ~1.5 ms a step at
+            the quiet machine's rates) after a first step of 23-74 s cold and 5-7 s warm (inductor's
+            on-disk cache), so it pays for itself after ~1.5-5 x 10^4 steps cold and ~4 x 10^3 warm:
+            long training runs, not an evaluation, a GIF or a debug session (``benchmarks/README.md``).
             Without it, one warehouse on the CPU (``num_envs=1``, at most ``one_env.MAX_AGENTS``
             agents) steps on Python ints (:mod:`~warehouse_marl.envs.rware.one_env`), which is faster
             there than any compiled graph.
