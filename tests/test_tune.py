@@ -420,7 +420,7 @@ def test_a_trial_failed_by_another_worker_while_it_trains_stops_and_the_worker_g
     import warehouse_marl.tune as tune_module
 
     cfg = _tune_config(tmp_path, ["search.trials=2", "search.rerun.seeds=[100]", "search.rerun.baseline=false",
-                                  "tune.poll_interval=0.1"], {})
+                                  "tune.poll_interval=0.1", f"tune.export_dir={tmp_path / 'experiment'}"], {})
     real_train_run, failed_once = tune_module.train_run, []
 
     def train_run_failed_from_outside(overrides, run_dir, on_evaluation=None, resume=False):
