@@ -24,8 +24,8 @@ target. What neither holds are four constants of the env's config: the floor's d
 observation's distance into metres), ``pickup_range``, ``zone_radius`` and the turn per decision
 (``turn_speed_deg * physics_dt * substeps``). ``conf/algo/scripted.yaml`` copies the env's family,
 task and overrides into :class:`ScriptedSettings` (``${env.family}`` ...), and the builder makes the
-env's config from them with :func:`~warehouse_marl.envs.continuous.config.make_config`, the function
-the env itself is made with: no hook into the env, and nothing that can drift from it (the builder also
+env's config from them with :func:`~warehouse_marl.envs.continuous.family.task_config`, the function
+the env family builds its envs' config with: no hook into the env, and nothing that can drift from it (the builder also
 checks the config against the env's specs: robots and observation size).
 
 ``benchmarks/continuous_scripted.py`` runs the same rule outside the loop and prints its deliveries
@@ -46,7 +46,8 @@ from torch import nn
 
 from warehouse_marl.algorithms.base import AlgorithmParts, EnvInfo, register
 from warehouse_marl.algorithms.settings import AlgoSettings
-from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig, make_config
+from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig
+from warehouse_marl.envs.continuous.family import task_config
 from warehouse_marl.envs.continuous.types import N_ACTIONS, Action
 
 FAMILY = "continuous"  # the env family whose warehouse the rule drives
@@ -146,7 +147,7 @@ def scripted_geometry(env: EnvInfo, algo: ScriptedSettings) -> StraightLineGeome
         raise ValueError(f"algo=scripted is the continuous warehouse's straight-line script (env family "
                          f"{FAMILY!r}, e.g. env=continuous_warehouse or env=continuous_large_16); this env's family "
                          f"is {algo.env_family!r}: use algo=random or algo=planner (RWARE) as a reference there")
-    config = make_config(algo.env_task, **overrides_dict(algo.env_overrides))
+    config = task_config(algo.env_task, overrides_dict(algo.env_overrides))  # as the family builds the env
     if config.observation_layout != "lidar":
         raise ValueError(f"algo=scripted reads each robot's target from the 'lidar' observation; "
                          f"observation_layout={config.observation_layout!r} holds none: set "

@@ -9,7 +9,7 @@ import numpy as np
 import torch
 from torchrl.envs import EnvBase
 
-from warehouse_marl.envs.continuous.config import make_config
+from warehouse_marl.envs.continuous.config import ContinuousWarehouseConfig, make_config
 from warehouse_marl.envs.continuous.env import STAT_KEYS, ContinuousWarehouseEnv
 from warehouse_marl.envs.seam import EnvFamily, EnvSettings, register_family, unwrapped
 
@@ -57,6 +57,14 @@ class ContinuousSettings(EnvSettings):
     compile: bool = False  # torch.compile the pure step (faster at large batch sizes)
 
 
+def task_config(task: str, parameters: dict) -> ContinuousWarehouseConfig:
+    """The config of ``task`` with the user's set ``parameters`` (``env.overrides``), as the family builds
+    its envs; ``parameters["shelf_region"]`` (a list from YAML) becomes the config's tuple, in place."""
+    if "shelf_region" in parameters:
+        parameters["shelf_region"] = tuple(parameters["shelf_region"])
+    return make_config(task, **parameters)
+
+
 @register_family
 class ContinuousFamily(EnvFamily):
     """:class:`~warehouse_marl.envs.continuous.ContinuousWarehouseEnv`: float observations, native state,
@@ -71,9 +79,7 @@ class ContinuousFamily(EnvFamily):
 
     def __init__(self, settings: ContinuousSettings):
         super().__init__(settings)
-        if "shelf_region" in self.parameters:
-            self.parameters["shelf_region"] = tuple(self.parameters["shelf_region"])
-        self.config = make_config(settings.task, **self.parameters)  # bad tasks / parameters fail here
+        self.config = task_config(settings.task, self.parameters)  # bad tasks / parameters fail here
 
     def make(self, num_envs: int, *, seed: int, device: torch.device | str, state: bool) -> EnvBase:
         settings = self.settings
